@@ -1,0 +1,174 @@
+"""The ``her-lab`` command: train, eval (and view), thin over the library."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shlex
+import sys
+from pathlib import Path
+from typing import Sequence
+
+EXIT_USAGE = 2
+
+
+class UsageError(Exception):
+    """Bad input: printed as one line with what to do, exit code 2."""
+
+
+def _positive(text: str) -> int:
+    value = int(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {value}")
+    return value
+
+
+def _nonnegative(text: str) -> int:
+    value = int(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {value}")
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="her-lab", description="DDPG + Hindsight Experience Replay, to learn and to debug.")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    train = sub.add_parser("train", help="train DDPG (Pendulum-v1) or DDPG + HER (Fetch tasks)")
+    train.add_argument("env_id", help="Pendulum-v1, FetchReach-v4, FetchPush-v4 or FetchPickAndPlace-v4")
+    train.add_argument("--preset", default=None, help="DDPG: fast|paper; HER: fast|paper|baselines (default fast)")
+    train.add_argument("--seed", type=int, default=0)
+    train.add_argument("--run-dir", type=Path, default=None, help="default runs/ENV_ID-seedS")
+    train.add_argument("--resume", action="store_true", help="continue the run in --run-dir from its checkpoint")
+    train.add_argument("--force", action="store_true", help="overwrite a non-empty --run-dir")
+    train.add_argument("--device", default="auto", choices=("auto", "cpu", "cuda"))
+    train.add_argument("--no-progress", action="store_true", help="no progress bar")
+    ddpg = train.add_argument_group("DDPG only")
+    ddpg.add_argument("--steps", type=_positive, default=None, help="environment steps to train for")
+    ddpg.add_argument("--noise", choices=("ou", "gaussian"), default=None)
+    her = train.add_argument_group("HER only")
+    her.add_argument("--strategy", choices=("final", "future", "episode", "random", "none"), default=None)
+    her.add_argument("--k", type=_nonnegative, default=None, help="hindsight goals per transition")
+    her.add_argument("--epochs", type=_positive, default=None)
+    her.add_argument("--cycles", type=_positive, default=None, help="cycles per epoch")
+    her.add_argument("--workers", type=_positive, default=None, help="parallel env processes")
+    her.add_argument("--no-normalize", action="store_true", help="ablation: no observation/goal normalisation")
+    her.add_argument("--no-target-clip", action="store_true", help="ablation: no critic target clipping")
+    her.add_argument("--terminal-timeouts", action="store_true", help="ablation: treat time limits as terminal")
+
+    ev = sub.add_parser("eval", help="evaluate a checkpoint with its deterministic policy")
+    ev.add_argument("checkpoint", type=Path)
+    ev.add_argument("--episodes", type=_positive, default=10)
+    ev.add_argument("--seed", type=int, default=0)
+    ev.add_argument("--json", action="store_true", help="print one JSON object")
+    ev.add_argument("--workers", type=_positive, default=2)
+    return parser
+
+
+def _device(name: str) -> str:
+    import torch
+
+    if name == "auto":
+        return "cuda" if torch.cuda.is_available() else "cpu"
+    if name == "cuda" and not torch.cuda.is_available():
+        raise UsageError("--device cuda: no CUDA device is available; use --device cpu")
+    return name
+
+
+def _her_config(args: argparse.Namespace):
+    from her_lab.config import her_preset
+
+    try:
+        cfg = her_preset(args.env_id, args.preset or "fast")
+    except KeyError as err:
+        raise UsageError(err.args[0]) from None
+    changes: dict = {}
+    for name in ("strategy", "k", "epochs", "cycles"):
+        if getattr(args, name) is not None:
+            changes[name] = getattr(args, name)
+    if args.workers is not None:
+        changes["workers"] = args.workers
+        per = cfg.episodes_per_cycle // cfg.workers
+        changes["episodes_per_cycle"] = max(1, per) * args.workers
+    if args.no_normalize:
+        changes["normalize"] = False
+    if args.no_target_clip:
+        changes["clip_return"] = False
+    if args.terminal_timeouts:
+        changes["terminal_on_timeout"] = True
+    try:
+        return cfg.replace(**changes)
+    except ValueError as err:
+        raise UsageError(str(err)) from None
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    from her_lab import runs
+    from her_lab.envs import check_env_id, is_goal_env_id
+
+    check_env_id(args.env_id)
+    run_dir = args.run_dir or Path("runs") / f"{args.env_id}-seed{args.seed}"
+    command = "her-lab " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv[1:2] == ["train"] else ""
+    device = _device(args.device)
+    if is_goal_env_id(args.env_id):
+        if args.steps is not None or args.noise is not None:
+            raise UsageError("--steps/--noise are DDPG options; HER runs are sized with --epochs")
+        from her_lab.config import config_from_dict
+        from her_lab.train_her import train_her
+
+        cfg = _her_config(args)
+        if args.resume:
+            ckpt = runs.load_checkpoint(run_dir / runs.CHECKPOINT, args.env_id)
+            saved = config_from_dict("her", ckpt["config"])
+            cfg = saved.replace(epochs=args.epochs or saved.epochs)
+        runs.prepare_run_dir(run_dir, args.resume, args.force)
+        result = train_her(args.env_id, cfg, args.seed, run_dir, args.resume, not args.no_progress, device, command)
+        last = result.metrics[-1] if result.metrics else {}
+        print(f"done: epoch {last.get('epoch')}, test success {last.get('test_success')}, "
+              f"{last.get('env_steps')} env steps, {last.get('wall_time')} s; run dir {run_dir}")
+        return 0
+    from her_lab.train_ddpg import ddpg_config_from_args, train_ddpg
+
+    if any(getattr(args, n) is not None for n in ("strategy", "k", "epochs", "cycles", "workers")):
+        raise UsageError(f"--strategy/--k/--epochs/--cycles/--workers are HER options; {args.env_id} trains with DDPG")
+    cfg = ddpg_config_from_args(args)
+    runs.prepare_run_dir(run_dir, args.resume, args.force)
+    result = train_ddpg(args.env_id, cfg, args.seed, run_dir, not args.no_progress, device, command,
+                        resume=args.resume)
+    print(f"done: final evaluation return {result.final_eval['mean_return']:.1f} "
+          f"± {result.final_eval['std_return']:.1f}; run dir {run_dir}")
+    return 0
+
+
+def cmd_eval(args: argparse.Namespace) -> int:
+    from her_lab.evaluate import evaluate_checkpoint
+
+    result = evaluate_checkpoint(args.checkpoint, args.episodes, args.seed, workers=args.workers)
+    if args.json:
+        print(json.dumps(result))
+    else:
+        for key, value in result.items():
+            print(f"{key:>14}: {value}")
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    from her_lab.envs import EnvError
+    from her_lab.runs import CheckpointError, RunDirError
+
+    args = build_parser().parse_args(argv)
+    handlers = {"train": cmd_train, "eval": cmd_eval}
+    try:
+        return handlers[args.command](args)
+    except (UsageError, EnvError, CheckpointError, RunDirError) as err:
+        print(f"her-lab {args.command}: error: {err}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print("interrupted; the last checkpoint is intact (continue with --resume)", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

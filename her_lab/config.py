@@ -1,0 +1,249 @@
+"""Every number of every algorithm, in one place.
+
+One dataclass per algorithm (``DDPGConfig`` for section 1.1 of the report, ``HERConfig``
+for section 1.2), each field documented, and named presets instead of magic numbers in
+the code. ``preset(env_id, name)`` is the one way the CLI, the notebooks and the tests
+get a configuration.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Any
+
+from her_lab.noise import NoiseKind
+
+
+@dataclass(frozen=True)
+class DDPGConfig:
+    """DDPG (report Figure 1.1) on a plain gymnasium env such as Pendulum-v1."""
+
+    # --- networks (report section 1.3) ---
+    hidden_sizes: tuple[int, int] = (400, 300)
+    """Two hidden layers; the action enters the critic at the second one."""
+    actor_lr: float = 1e-4
+    """Adam learning rate of the actor mu(s)."""
+    critic_lr: float = 1e-3
+    """Adam learning rate of the critic Q(s, a)."""
+    critic_weight_decay: float = 1e-2
+    """L2 weight decay on the critic's parameters."""
+    final_layer_init: float = 3e-3
+    """Final layers start in U(-x, x) so first actions and values are near zero."""
+    # --- the algorithm ---
+    gamma: float = 0.99
+    """Discount factor, in [0, 1)."""
+    tau: float = 1e-3
+    """Soft target update rate: theta' <- tau * theta + (1 - tau) * theta'."""
+    batch_size: int = 64
+    """Minibatch size N of each update."""
+    buffer_size: int = 1_000_000
+    """Replay buffer capacity R, in transitions."""
+    learning_starts: int = 1_000
+    """Uniform random actions (and no updates) for this many first steps."""
+    updates_per_step: int = 1
+    """Gradient steps per environment step (Figure 1.1 does one)."""
+    # --- exploration (report section 1.1.3) ---
+    noise: NoiseKind = NoiseKind.OU
+    """Ornstein-Uhlenbeck (the paper) or Gaussian (the report's isOUNoise flag)."""
+    noise_sigma: float = 0.2
+    """Noise scale, as a fraction of the action range's half-width."""
+    ou_theta: float = 0.15
+    """Mean reversion rate of the OU process."""
+    # --- plumbing ---
+    total_steps: int = 40_000
+    """Environment steps to train for (200 Pendulum episodes)."""
+    eval_every: int = 2_000
+    """Run deterministic evaluation episodes every this many steps."""
+    eval_episodes: int = 10
+    """Deterministic episodes per evaluation."""
+    torch_threads: int = 2
+    """torch.set_num_threads for the learner."""
+
+    def replace(self, **changes: Any) -> "DDPGConfig":
+        return dataclasses.replace(self, **changes)
+
+
+@dataclass(frozen=True)
+class HERConfig:
+    """DDPG + HER (report Figure 1.2) on a goal env such as FetchPickAndPlace-v4."""
+
+    # --- networks ---
+    hidden_sizes: tuple[int, ...] = (256, 256, 256)
+    """Hidden layers of both actor and critic; inputs are observation || goal."""
+    actor_lr: float = 1e-3
+    critic_lr: float = 1e-3
+    # --- the algorithm ---
+    gamma: float = 0.98
+    """Discount; critic targets are clipped to [-1/(1-gamma), 0]."""
+    polyak: float = 0.95
+    """Target update theta' <- polyak * theta' + (1 - polyak) * theta, once per cycle."""
+    batch_size: int = 256
+    buffer_size: int = 1_000_000
+    """Episode buffer capacity, in transitions (episodes x T)."""
+    action_l2: float = 1.0
+    """Weight of the penalty on the squared (normalised) actions in the actor loss."""
+    clip_return: bool = True
+    """Clip critic targets to [-1/(1-gamma), 0], the range of a -1/0 reward."""
+    # --- hindsight (report section 1.2) ---
+    strategy: str = "future"
+    """Goal strategy: final, future, episode, random or none."""
+    k: int = 4
+    """Extra goals per transition: a sample is relabelled with probability 1 - 1/(1+k)."""
+    # --- normalisation ---
+    normalize: bool = True
+    """Running mean/std normalisation of observations and goals."""
+    norm_clip: float = 5.0
+    """Normalised inputs are clipped to [-norm_clip, norm_clip]."""
+    obs_clip: float = 200.0
+    """Raw observations and goals are clipped to +-obs_clip before normalising."""
+    norm_eps: float = 0.01
+    """Smallest standard deviation the normaliser divides by."""
+    # --- exploration ---
+    random_eps: float = 0.3
+    """Probability of a uniform random action in training episodes."""
+    noise_eps: float = 0.2
+    """Std of Gaussian action noise, as a fraction of the action bound."""
+    grasped_start_prob: float = 0.0
+    """Fraction of training episodes that start with the object already grasped
+    (the HER paper does this for pick-and-place); test episodes never do."""
+    # --- the loop: epochs -> cycles -> episodes, then n_batches updates ---
+    epochs: int = 50
+    cycles: int = 50
+    """Cycles per epoch."""
+    episodes_per_cycle: int = 2
+    """Episodes collected per cycle, spread over the parallel workers."""
+    n_batches: int = 40
+    """Optimisation steps per cycle."""
+    workers: int = 2
+    """Parallel environment processes (gymnasium AsyncVectorEnv); 1 runs in-process."""
+    test_episodes: int = 20
+    """Deterministic test episodes after every epoch."""
+    terminal_on_timeout: bool = False
+    """Ablation only: wrongly treat the last step of each episode as terminal."""
+    torch_threads: int = 2
+
+    def __post_init__(self) -> None:
+        from her_lab.her import GoalStrategy
+
+        GoalStrategy.parse(self.strategy)  # raises a clear error for an unknown name
+        if self.episodes_per_cycle % self.workers:
+            raise ValueError(
+                f"episodes_per_cycle ({self.episodes_per_cycle}) must be a multiple of "
+                f"workers ({self.workers}): each worker runs the same number of episodes"
+            )
+
+    @property
+    def relabel_probability(self) -> float:
+        """1 - 1/(1+k): the share of sampled transitions that get a hindsight goal."""
+        return 0.0 if self.strategy == "none" else 1.0 - 1.0 / (1.0 + self.k)
+
+    def replace(self, **changes: Any) -> "HERConfig":
+        return dataclasses.replace(self, **changes)
+
+
+# --------------------------------------------------------------------------- presets
+DDPG_PRESETS: dict[str, DDPGConfig] = {
+    # The report's section 1.3, i.e. the DDPG paper's numbers.
+    "paper": DDPGConfig(),
+    # Tuned for wall-clock on Pendulum: bigger steps, faster targets, Gaussian noise.
+    "fast": DDPGConfig(
+        hidden_sizes=(256, 256),
+        actor_lr=1e-3,
+        critic_lr=1e-3,
+        critic_weight_decay=0.0,
+        tau=5e-3,
+        batch_size=256,
+        learning_starts=1_000,
+        noise=NoiseKind.GAUSSIAN,
+        noise_sigma=0.1,
+        total_steps=15_000,
+        eval_every=1_000,
+    ),
+}
+
+HER_PRESETS: dict[str, HERConfig] = {
+    # The report's section 1.3 numbers for HER (and the HER paper's).
+    "paper": HERConfig(
+        batch_size=128,
+        cycles=50,
+        episodes_per_cycle=16,
+        n_batches=40,
+        polyak=0.95,
+        epochs=200,
+        workers=2,
+    ),
+    # OpenAI baselines' her defaults (one worker's share).
+    "baselines": HERConfig(),
+}
+
+# Tuned presets: many parallel episodes per cycle for data diversity (DESIGN.md), large
+# batches because a big matmul is cheaper per sample on a CPU than many small ones.
+_FAST_HER = HERConfig(
+    episodes_per_cycle=16,
+    n_batches=40,
+    batch_size=2048,
+    cycles=10,
+    epochs=100,
+    test_episodes=20,
+)
+HER_TUNED: dict[str, HERConfig] = {
+    "FetchReach-v4": _FAST_HER.replace(
+        episodes_per_cycle=4, n_batches=20, batch_size=256, cycles=5, epochs=10, random_eps=0.2
+    ),
+    "FetchPush-v4": _FAST_HER.replace(epochs=60),
+    "FetchPickAndPlace-v4": _FAST_HER.replace(epochs=200, grasped_start_prob=0.5),
+}
+
+
+def ddpg_preset(name: str) -> DDPGConfig:
+    """The DDPG preset called ``name`` ("paper" or "fast")."""
+    if name not in DDPG_PRESETS:
+        raise KeyError(f"unknown DDPG preset {name!r}; choose one of {sorted(DDPG_PRESETS)}")
+    return DDPG_PRESETS[name]
+
+
+def her_preset(env_id: str, name: str = "fast") -> HERConfig:
+    """The HER preset called ``name``: "paper", "baselines" or "fast" (tuned per task)."""
+    if name == "fast":
+        if env_id not in HER_TUNED:
+            raise KeyError(f"no tuned preset for {env_id!r}; tuned: {sorted(HER_TUNED)}")
+        return HER_TUNED[env_id]
+    if name not in HER_PRESETS:
+        choices = sorted(HER_PRESETS) + ["fast"]
+        raise KeyError(f"unknown HER preset {name!r}; choose one of {choices}")
+    return HER_PRESETS[name]
+
+
+def config_to_dict(cfg: DDPGConfig | HERConfig) -> dict[str, Any]:
+    """JSON-friendly dict of a config (enums as their values, tuples as lists)."""
+    out: dict[str, Any] = {}
+    for f in dataclasses.fields(cfg):
+        v = getattr(cfg, f.name)
+        out[f.name] = v.value if isinstance(v, NoiseKind) else list(v) if isinstance(v, tuple) else v
+    return out
+
+
+def config_from_dict(kind: str, data: dict[str, Any]) -> DDPGConfig | HERConfig:
+    """Inverse of ``config_to_dict``; ``kind`` is "ddpg" or "her"."""
+    cls = DDPGConfig if kind == "ddpg" else HERConfig
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = set(data) - names
+    if unknown:
+        raise ValueError(f"config has unknown fields {sorted(unknown)} for {cls.__name__}")
+    kwargs = dict(data)
+    if "hidden_sizes" in kwargs:
+        kwargs["hidden_sizes"] = tuple(kwargs["hidden_sizes"])
+    if "noise" in kwargs:
+        kwargs["noise"] = NoiseKind(kwargs["noise"])
+    return cls(**kwargs)
+
+
+__all__ = [
+    "DDPGConfig",
+    "HERConfig",
+    "ddpg_preset",
+    "her_preset",
+    "config_to_dict",
+    "config_from_dict",
+]

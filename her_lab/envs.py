@@ -1,0 +1,171 @@
+"""Making environments: ids, version checks, goal-env checks, parallel vector envs.
+
+Everything that touches gymnasium's registry or MuJoCo's quirks lives here, so the
+rest of the library sees plain arrays.
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Any, Callable
+
+import gymnasium as gym
+import numpy as np
+
+DDPG_ENV_IDS = ("Pendulum-v1",)
+"""Plain (non-goal) envs with a tuned DDPG preset."""
+HER_ENV_IDS = ("FetchReach-v4", "FetchPush-v4", "FetchPickAndPlace-v4")
+"""Goal envs with a tuned DDPG + HER preset."""
+SUPPORTED_ENV_IDS = DDPG_ENV_IDS + HER_ENV_IDS
+MUJOCO_MAX_EXCLUSIVE = (3, 12)
+"""gymnasium-robotics 1.4.2's Fetch envs crash on creation from mujoco 3.12 on."""
+
+
+class EnvError(ValueError):
+    """A bad env id or a broken environment stack, with the fix in the message."""
+
+
+def is_goal_env_id(env_id: str) -> bool:
+    return env_id in HER_ENV_IDS
+
+
+def check_env_id(env_id: str) -> None:
+    """Raise EnvError naming the supported ids when ``env_id`` is not one of them."""
+    if env_id not in SUPPORTED_ENV_IDS:
+        raise EnvError(
+            f"unknown env id {env_id!r}. Supported: {', '.join(SUPPORTED_ENV_IDS)} "
+            "(DDPG on the first, DDPG + HER on the Fetch tasks)"
+        )
+
+
+def check_mujoco_version(version: str | None = None) -> None:
+    """Refuse mujoco >= 3.12, whose pybind11 enums break gymnasium-robotics' Fetch envs."""
+    if version is None:
+        import mujoco
+
+        version = mujoco.__version__
+    major, minor = (int(p) for p in version.split(".")[:2])
+    if (major, minor) >= MUJOCO_MAX_EXCLUSIVE:
+        raise EnvError(
+            f"mujoco {version} breaks the Fetch envs of gymnasium-robotics 1.4.2 "
+            "(AssertionError in set_joint_qpos). Fix: pip install 'mujoco>=3.6,<3.12'"
+        )
+
+
+def _register_robotics() -> None:
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    check_mujoco_version()
+    try:
+        import gymnasium_robotics
+    except ImportError as err:
+        raise EnvError("gymnasium-robotics is missing. Fix: pip install 'gymnasium-robotics>=1.4'") from err
+    gym.register_envs(gymnasium_robotics)
+
+
+def make_env(env_id: str, render_mode: str | None = None, **kwargs: Any) -> gym.Env:
+    """gym.make for a supported id, with the checks and the registration it needs."""
+    check_env_id(env_id)
+    if is_goal_env_id(env_id):
+        _register_robotics()
+    return gym.make(env_id, render_mode=render_mode, **kwargs)
+
+
+def check_goal_env(env: gym.Env) -> None:
+    """HER needs dict observations with achieved and desired goals and compute_reward."""
+    space = env.observation_space
+    keys = ("observation", "achieved_goal", "desired_goal")
+    if not isinstance(space, gym.spaces.Dict) or not all(k in space.spaces for k in keys):
+        raise EnvError(
+            f"{env.spec.id if env.spec else env} is not a goal env: HER needs a Dict observation "
+            f"with keys {keys}. Train it with plain DDPG instead (her-lab train on a non-goal id)"
+        )
+    if not hasattr(env.unwrapped, "compute_reward"):
+        raise EnvError("goal env has no compute_reward(achieved_goal, desired_goal, info)")
+
+
+def reward_function(env: gym.Env) -> Callable[[np.ndarray, np.ndarray, Any], np.ndarray]:
+    """The env's vectorised compute_reward; the wrapped env does not expose it."""
+    return env.unwrapped.compute_reward
+
+
+class GraspedStart(gym.Wrapper):
+    """Start a share of episodes with the object already held between the fingers.
+
+    The HER paper trains pick-and-place this way for half of the episodes to make
+    exploration easier (the lifting skill is otherwise found by chance only). Used in
+    *training* envs only; test episodes start as the task defines.
+    """
+
+    def __init__(self, env: gym.Env, probability: float):
+        super().__init__(env)
+        if not 0.0 <= probability <= 1.0:
+            raise ValueError(f"grasped start probability must be in [0, 1], got {probability}")
+        self.probability = probability
+        self._rng = np.random.default_rng()
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        obs, info = self.env.reset(seed=seed, options=options)
+        if seed is not None:
+            self._rng = np.random.default_rng(seed + 7919)
+        if self._rng.random() < self.probability:
+            obs = self._grasp()
+        return obs, info
+
+    def _grasp(self) -> dict[str, np.ndarray]:
+        import mujoco
+
+        u = self.env.unwrapped
+        model, data, utils = u.model, u.data, u._utils
+        grip = utils.get_site_xpos(model, data, "robot0:grip").copy()
+        qpos = utils.get_joint_qpos(model, data, "object0:joint").copy()
+        qpos[:3] = grip
+        qpos[3:] = (1.0, 0.0, 0.0, 0.0)
+        utils.set_joint_qpos(model, data, "object0:joint", qpos)
+        mujoco.mj_forward(model, data)
+        close = np.array([0.0, 0.0, 0.0, -1.0])
+        for _ in range(5):  # let the fingers close on the block
+            u._set_action(close)
+            u._mujoco_step(close)
+            u._step_callback()
+        return u._get_obs()
+
+
+def make_vector_env(
+    env_id: str, num_envs: int, seed: int, grasped_start_prob: float = 0.0
+) -> gym.vector.VectorEnv:
+    """``num_envs`` copies of a goal env stepped in parallel (one process each if > 1).
+
+    Auto-reset is disabled: Fetch episodes all last exactly T steps, so the loop resets
+    every env together and keeps s_T, the final state HER needs.
+    """
+    check_env_id(env_id)
+
+    def factory(rank: int) -> Callable[[], gym.Env]:
+        def thunk() -> gym.Env:
+            import torch
+
+            torch.set_num_threads(1)
+            env = make_env(env_id)
+            if grasped_start_prob > 0:
+                env = GraspedStart(env, grasped_start_prob)
+            env.action_space.seed(seed + rank)
+            return env
+
+        return thunk
+
+    fns = [factory(i) for i in range(num_envs)]
+    mode = gym.vector.AutoresetMode.DISABLED
+    if num_envs == 1:
+        return gym.vector.SyncVectorEnv(fns, autoreset_mode=mode)
+    return gym.vector.AsyncVectorEnv(fns, autoreset_mode=mode, context="fork")
+
+
+def env_dims(env: gym.Env) -> dict[str, int]:
+    """obs_dim, goal_dim, act_dim and horizon T of a goal env."""
+    space = env.observation_space
+    return {
+        "obs_dim": space["observation"].shape[0],
+        "goal_dim": space["desired_goal"].shape[0],
+        "act_dim": env.action_space.shape[0],
+        "horizon": env.spec.max_episode_steps,
+    }

@@ -1,0 +1,32 @@
+"""Evaluating a checkpoint with its deterministic policy (``her-lab eval``)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from her_lab import runs
+
+
+def evaluate_checkpoint(path: Path, episodes: int = 10, seed: int = 0, workers: int = 2) -> dict[str, Any]:
+    """Load, check and evaluate a DDPG or DDPG + HER checkpoint; JSON-ready results."""
+    ckpt = runs.load_checkpoint(path)
+    if ckpt["algo"] == "ddpg":
+        from her_lab.train_ddpg import evaluate_ddpg, load_ddpg_agent
+
+        agent, env = load_ddpg_agent(ckpt)
+        result = evaluate_ddpg(agent, env, episodes, seed)
+        env.close()
+        return {"env_id": ckpt["env_id"], "algo": "ddpg", **result}
+    from her_lab.envs import env_dims, make_env, make_vector_env
+    from her_lab.rollout import evaluate_goal_policy
+    from her_lab.train_her import load_goal_agent
+
+    agent = load_goal_agent(ckpt)
+    horizon = env_dims(make_env(ckpt["env_id"]))["horizon"]
+    envs = make_vector_env(ckpt["env_id"], min(workers, episodes), seed)
+    try:
+        result = evaluate_goal_policy(envs, lambda o, g: agent.act(o, g), horizon, episodes, seed)
+    finally:
+        envs.close()
+    return {"env_id": ckpt["env_id"], "algo": "her", **result}

@@ -1,0 +1,113 @@
+"""The actor mu(s) and the critic Q(s, a) (report section 1.3).
+
+Two families:
+
+* ``PaperActor`` / ``PaperCritic``: the DDPG paper's low-dimensional networks, two hidden
+  layers (400, 300), the action joining the critic at its *second* hidden layer, fan-in
+  uniform initialisation and final layers in U(-3e-3, 3e-3).
+* ``MLPActor`` / ``MLPCritic``: the HER networks, a plain MLP on observation || goal
+  (|| action for the critic), as in the HER paper and the reference implementations.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+from torch import nn
+
+
+def fan_in_uniform_(layer: nn.Linear) -> None:
+    """U(-1/sqrt(f), 1/sqrt(f)) for weights and biases, f the layer's fan-in."""
+    bound = 1.0 / math.sqrt(layer.weight.shape[1])
+    nn.init.uniform_(layer.weight, -bound, bound)
+    nn.init.uniform_(layer.bias, -bound, bound)
+
+
+def final_uniform_(layer: nn.Linear, bound: float) -> None:
+    """U(-bound, bound): initial actions and Q-values near zero."""
+    nn.init.uniform_(layer.weight, -bound, bound)
+    nn.init.uniform_(layer.bias, -bound, bound)
+
+
+class ActionScale(nn.Module):
+    """Maps tanh's (-1, 1) onto the env's [low, high] box."""
+
+    def __init__(self, low: torch.Tensor, high: torch.Tensor):
+        super().__init__()
+        self.register_buffer("center", (high + low) / 2)
+        self.register_buffer("half_range", (high - low) / 2)
+
+    def forward(self, squashed: torch.Tensor) -> torch.Tensor:
+        return self.center + self.half_range * squashed
+
+
+class PaperActor(nn.Module):
+    """mu(s | theta^mu): s (B, obs_dim) -> a (B, act_dim), inside [low, high]."""
+
+    def __init__(self, obs_dim: int, low: torch.Tensor, high: torch.Tensor,
+                 hidden: tuple[int, int] = (400, 300), final_init: float = 3e-3):
+        super().__init__()
+        self.fc1 = nn.Linear(obs_dim, hidden[0])
+        self.fc2 = nn.Linear(hidden[0], hidden[1])
+        self.out = nn.Linear(hidden[1], low.numel())
+        fan_in_uniform_(self.fc1)
+        fan_in_uniform_(self.fc2)
+        final_uniform_(self.out, final_init)
+        self.scale = ActionScale(low, high)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        h = torch.relu(self.fc2(torch.relu(self.fc1(obs))))
+        return self.scale(torch.tanh(self.out(h)))
+
+
+class PaperCritic(nn.Module):
+    """Q(s, a | theta^Q): (B, obs_dim), (B, act_dim) -> (B,). The action enters layer 2."""
+
+    def __init__(self, obs_dim: int, act_dim: int, hidden: tuple[int, int] = (400, 300),
+                 final_init: float = 3e-3):
+        super().__init__()
+        self.fc1 = nn.Linear(obs_dim, hidden[0])
+        self.fc2 = nn.Linear(hidden[0] + act_dim, hidden[1])
+        self.out = nn.Linear(hidden[1], 1)
+        fan_in_uniform_(self.fc1)
+        fan_in_uniform_(self.fc2)
+        final_uniform_(self.out, final_init)
+
+    def forward(self, obs: torch.Tensor, act: torch.Tensor) -> torch.Tensor:
+        h = torch.relu(self.fc1(obs))
+        h = torch.relu(self.fc2(torch.cat([h, act], dim=-1)))
+        return self.out(h).squeeze(-1)
+
+
+def mlp(in_dim: int, hidden: tuple[int, ...], out_dim: int) -> nn.Sequential:
+    layers: list[nn.Module] = []
+    for width in hidden:
+        layers += [nn.Linear(in_dim, width), nn.ReLU()]
+        in_dim = width
+    layers.append(nn.Linear(in_dim, out_dim))
+    return nn.Sequential(*layers)
+
+
+class MLPActor(nn.Module):
+    """pi(s || g): (B, in_dim) -> (B, act_dim) in [low, high]."""
+
+    def __init__(self, in_dim: int, low: torch.Tensor, high: torch.Tensor, hidden: tuple[int, ...]):
+        super().__init__()
+        self.net = mlp(in_dim, hidden, low.numel())
+        self.scale = ActionScale(low, high)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.scale(torch.tanh(self.net(obs)))
+
+
+class MLPCritic(nn.Module):
+    """Q(s || g, a): (B, in_dim), (B, act_dim) -> (B,). The action is scaled to [-1, 1]."""
+
+    def __init__(self, in_dim: int, act_dim: int, hidden: tuple[int, ...], act_half_range: torch.Tensor):
+        super().__init__()
+        self.net = mlp(in_dim + act_dim, hidden, 1)
+        self.register_buffer("act_half_range", act_half_range)
+
+    def forward(self, obs: torch.Tensor, act: torch.Tensor) -> torch.Tensor:
+        return self.net(torch.cat([obs, act / self.act_half_range], dim=-1)).squeeze(-1)

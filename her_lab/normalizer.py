@@ -1,0 +1,61 @@
+"""Running mean/std normalisation of observations and goals (HER paper: "crucial").
+
+x_norm = clip((clip(x, +-obs_clip) - mean) / max(std, eps), +-norm_clip)
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import torch
+
+
+class Normalizer:
+    """Keeps sum, sum of squares and count of every sample seen; shape (dim,)."""
+
+    def __init__(self, dim: int, eps: float = 0.01, clip: float = 5.0, obs_clip: float = 200.0):
+        self.dim, self.eps, self.clip, self.obs_clip = dim, eps, clip, obs_clip
+        self.sum = np.zeros(dim, dtype=np.float64)
+        self.sumsq = np.zeros(dim, dtype=np.float64)
+        self.count = 0
+        self.mean = np.zeros(dim, dtype=np.float64)
+        self.std = np.ones(dim, dtype=np.float64)
+
+    def update(self, x: np.ndarray) -> None:
+        """Add samples of shape (..., dim) to the statistics."""
+        x = np.clip(np.asarray(x, dtype=np.float64).reshape(-1, self.dim), -self.obs_clip, self.obs_clip)
+        self.sum += x.sum(axis=0)
+        self.sumsq += np.square(x).sum(axis=0)
+        self.count += x.shape[0]
+        self.mean = self.sum / self.count
+        var = np.maximum(self.sumsq / self.count - np.square(self.mean), 0.0)
+        self.std = np.maximum(np.sqrt(var), self.eps)
+        if not (np.isfinite(self.mean).all() and np.isfinite(self.std).all()):
+            raise FloatingPointError("normaliser statistics became NaN or inf; check the observations")
+
+    def normalize(self, x: np.ndarray) -> np.ndarray:
+        """Shape-preserving; returns float32."""
+        x = np.clip(x, -self.obs_clip, self.obs_clip)
+        return np.clip((x - self.mean) / self.std, -self.clip, self.clip).astype(np.float32)
+
+    def state_dict(self) -> dict[str, Any]:
+        return {"sum": torch.from_numpy(self.sum.copy()), "sumsq": torch.from_numpy(self.sumsq.copy()),
+                "count": self.count,
+                "eps": self.eps, "clip": self.clip, "obs_clip": self.obs_clip}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.sum = np.asarray(state["sum"], dtype=np.float64).copy()
+        self.sumsq = np.asarray(state["sumsq"], dtype=np.float64).copy()
+        self.count = int(state["count"])
+        if self.count:
+            self.mean = self.sum / self.count
+            var = np.maximum(self.sumsq / self.count - np.square(self.mean), 0.0)
+            self.std = np.maximum(np.sqrt(var), self.eps)
+
+
+class IdentityNormalizer(Normalizer):
+    """The ablation "no normalisation": clips raw values only."""
+
+    def normalize(self, x: np.ndarray) -> np.ndarray:
+        return np.clip(x, -self.obs_clip, self.obs_clip).astype(np.float32)

@@ -1,0 +1,58 @@
+"""Running a policy in parallel goal envs (Figure 1.2, the first "for t = 0..T-1" loop)."""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import gymnasium as gym
+import numpy as np
+
+GoalPolicy = Callable[[np.ndarray, np.ndarray], np.ndarray]
+"""(obs (N, obs_dim), desired goal (N, goal_dim)) -> actions (N, act_dim)."""
+
+
+def collect_goal_episodes(
+    vec_env: gym.vector.VectorEnv, policy: GoalPolicy, horizon: int, seed: int | None = None
+) -> dict[str, np.ndarray]:
+    """One episode in each of the N envs, all T steps long.
+
+    Returns arrays with a leading axis N: ``obs`` (N, T+1, obs_dim), ``ag`` (N, T+1,
+    goal_dim), ``g`` (N, T, goal_dim), ``act`` (N, T, act_dim), ``reward`` (N, T) and
+    ``success`` (N,), read from info["is_success"] at the last step.
+    """
+    o, _ = vec_env.reset(seed=seed)
+    obs, ag, g, act, rew = [o["observation"]], [o["achieved_goal"]], [], [], []
+    info: dict = {}
+    for _ in range(horizon):
+        goal = o["desired_goal"]
+        a = policy(o["observation"], goal)
+        o, r, _terminated, _truncated, info = vec_env.step(a)
+        obs.append(o["observation"])
+        ag.append(o["achieved_goal"])
+        g.append(goal)
+        act.append(a)
+        rew.append(r)
+    success = np.asarray(info.get("is_success", np.zeros(vec_env.num_envs)), dtype=np.float32)
+    return {
+        "obs": np.stack(obs, 1), "ag": np.stack(ag, 1), "g": np.stack(g, 1),
+        "act": np.stack(act, 1).astype(np.float32), "reward": np.stack(rew, 1).astype(np.float32),
+        "success": success,
+    }
+
+
+def concat_episodes(batches: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
+    return {k: np.concatenate([b[k] for b in batches], axis=0) for k in batches[0]}
+
+
+def evaluate_goal_policy(
+    vec_env: gym.vector.VectorEnv, policy: GoalPolicy, horizon: int, episodes: int, seed: int
+) -> dict[str, float]:
+    """Deterministic test episodes: success rate and mean return over ``episodes``."""
+    n = vec_env.num_envs
+    rounds = -(-episodes // n)
+    batches = [collect_goal_episodes(vec_env, policy, horizon, seed=seed + 1000 * i) for i in range(rounds)]
+    eps = concat_episodes(batches)
+    success = eps["success"][:episodes]
+    returns = eps["reward"][:episodes].sum(axis=1)
+    return {"success_rate": float(success.mean()), "mean_return": float(returns.mean()),
+            "std_return": float(returns.std()), "episodes": int(len(success))}

@@ -1,0 +1,138 @@
+"""Run directories: config.json, metrics.csv, checkpoint.pt, learning_curve.png.
+
+Checkpoints are written atomically (temp file, fsync, rename), so a run killed at any
+moment leaves the previous checkpoint intact. Each carries a format version, the env id,
+the shapes and the her_lab version; ``load_checkpoint`` checks them and says what is wrong.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import pickle
+import zipfile
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from her_lab import __version__
+
+FORMAT_VERSION = 1
+CHECKPOINT = "checkpoint.pt"
+RESUME_STATE = "resume_state.pt"
+METRICS = "metrics.csv"
+CONFIG = "config.json"
+CURVE = "learning_curve.png"
+
+
+class CheckpointError(ValueError):
+    """A missing, corrupt or mismatched checkpoint, with what to do about it."""
+
+
+class RunDirError(ValueError):
+    """A run directory that cannot be used as asked."""
+
+
+def prepare_run_dir(run_dir: Path, resume: bool, force: bool = False) -> None:
+    """Create ``run_dir``; refuse to mix a new run into an old one's files."""
+    run_dir = Path(run_dir)
+    if resume:
+        if not (run_dir / CHECKPOINT).exists():
+            raise RunDirError(f"--resume: no {CHECKPOINT} in {run_dir}; start without --resume")
+        return
+    if run_dir.exists() and any(run_dir.iterdir()) and not force:
+        raise RunDirError(
+            f"run directory {run_dir} is not empty; pass --resume to continue it, "
+            "--force to overwrite it, or choose another --run-dir"
+        )
+    run_dir.mkdir(parents=True, exist_ok=True)
+    for name in (CHECKPOINT, RESUME_STATE, METRICS, CONFIG, CURVE):
+        (run_dir / name).unlink(missing_ok=True)
+
+
+def atomic_torch_save(obj: Any, path: Path) -> None:
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "wb") as f:
+        torch.save(obj, f)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def atomic_write_text(text: str, path: Path) -> None:
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "w") as f:
+        f.write(text)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def write_metrics(rows: list[dict[str, Any]], path: Path) -> None:
+    """Rewrite metrics.csv from the rows (atomically: never a partial row)."""
+    if not rows:
+        return
+    fields = list(rows[0].keys())
+    for row in rows[1:]:
+        fields += [k for k in row if k not in fields]
+    tmp = Path(path).with_name(Path(path).name + ".tmp")
+    with open(tmp, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=fields)
+        writer.writeheader()
+        writer.writerows(rows)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def read_metrics(path: Path) -> list[dict[str, float]]:
+    with open(path, newline="") as f:
+        return [{k: float(v) if v not in ("", None) else float("nan") for k, v in row.items()}
+                for row in csv.DictReader(f)]
+
+
+def write_config(meta: dict[str, Any], path: Path) -> None:
+    atomic_write_text(json.dumps(meta, indent=2, sort_keys=True) + "\n", path)
+
+
+def make_checkpoint(*, algo: str, env_id: str, config: dict[str, Any], shapes: dict[str, int],
+                    agent_state: dict[str, Any], progress: dict[str, Any],
+                    metrics: list[dict[str, Any]], seed: int, command: str) -> dict[str, Any]:
+    return {
+        "format_version": FORMAT_VERSION, "her_lab_version": __version__, "algo": algo,
+        "env_id": env_id, "config": config, "shapes": shapes, "agent": agent_state,
+        "progress": progress, "metrics": metrics, "seed": seed, "command": command,
+    }
+
+
+REQUIRED_KEYS = ("format_version", "algo", "env_id", "config", "shapes", "agent", "progress", "metrics")
+
+
+def load_checkpoint(path: Path, env_id: str | None = None) -> dict[str, Any]:
+    """Load and validate a checkpoint; raise CheckpointError saying what is wrong."""
+    path = Path(path)
+    if path.is_dir():
+        path = path / CHECKPOINT
+    if not path.exists():
+        raise CheckpointError(f"checkpoint {path} does not exist; train one with `her-lab train`")
+    try:
+        ckpt = torch.load(path, map_location="cpu", weights_only=True)
+    except (RuntimeError, EOFError, pickle.UnpicklingError, zipfile.BadZipFile, OSError, ValueError) as err:
+        raise CheckpointError(
+            f"checkpoint {path} is corrupt or truncated ({type(err).__name__}); "
+            "use an earlier copy or train again"
+        ) from err
+    if not isinstance(ckpt, dict) or any(k not in ckpt for k in REQUIRED_KEYS):
+        raise CheckpointError(f"{path} is not a her_lab checkpoint (missing keys)")
+    if ckpt["format_version"] != FORMAT_VERSION:
+        raise CheckpointError(
+            f"{path} has checkpoint format {ckpt['format_version']}, this her_lab reads "
+            f"{FORMAT_VERSION}; use the her_lab version that wrote it ({ckpt.get('her_lab_version')})"
+        )
+    if env_id is not None and ckpt["env_id"] != env_id:
+        raise CheckpointError(f"{path} was trained on {ckpt['env_id']}, not {env_id}")
+    return ckpt

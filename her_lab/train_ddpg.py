@@ -1,0 +1,195 @@
+"""The DDPG loop (report Figure 1.1), one update per environment step:
+
+    for each step t:
+        a_t = mu(s_t) + N_t            (uniform random for the first learning_starts steps)
+        execute a_t, observe r_t, s_{t+1}; store (s_t, a_t, r_t, s_{t+1}, terminated) in R
+        sample a minibatch from R; update critic, actor; soft-update the targets
+    (reset the noise process N at every episode start)
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import torch
+from tqdm.auto import tqdm
+
+from her_lab import runs
+from her_lab.buffers import ReplayBuffer
+from her_lab.config import DDPGConfig, config_from_dict, config_to_dict, ddpg_preset
+from her_lab.ddpg import DDPG
+from her_lab.envs import check_env_id, make_env
+from her_lab.networks import PaperActor, PaperCritic
+from her_lab.noise import NoiseKind, make_noise
+
+EVAL_SEED_OFFSET = 1_000_000
+
+
+@dataclass
+class DDPGRun:
+    agent: DDPG
+    metrics: list[dict[str, Any]]
+    final_eval: dict[str, float]
+    run_dir: Path | None
+
+
+def make_ddpg_agent(cfg: DDPGConfig, env: gym.Env, device: str = "cpu") -> DDPG:
+    """Figure 1.1, lines 1-2: random actor and critic, targets as copies."""
+    if not isinstance(env.action_space, gym.spaces.Box) or not isinstance(env.observation_space, gym.spaces.Box):
+        raise ValueError("DDPG needs Box observation and action spaces (continuous control)")
+    obs_dim = env.observation_space.shape[0]
+    low = torch.as_tensor(env.action_space.low, dtype=torch.float32)
+    high = torch.as_tensor(env.action_space.high, dtype=torch.float32)
+    actor = PaperActor(obs_dim, low, high, cfg.hidden_sizes, cfg.final_layer_init)
+    critic = PaperCritic(obs_dim, low.numel(), cfg.hidden_sizes, cfg.final_layer_init)
+    return DDPG(actor, critic, actor_lr=cfg.actor_lr, critic_lr=cfg.critic_lr, gamma=cfg.gamma,
+                critic_weight_decay=cfg.critic_weight_decay, device=device)
+
+
+def evaluate_ddpg(agent: DDPG, env: gym.Env, episodes: int, seed: int) -> dict[str, float]:
+    """Deterministic mu(s) for ``episodes`` episodes; mean and std of the returns."""
+    returns = []
+    for i in range(episodes):
+        obs, _ = env.reset(seed=seed + i)
+        done, total = False, 0.0
+        while not done:
+            obs, r, terminated, truncated, _ = env.step(agent.act(obs))
+            total += float(r)
+            done = terminated or truncated
+        returns.append(total)
+    return {"mean_return": float(np.mean(returns)), "std_return": float(np.std(returns)), "episodes": episodes}
+
+
+def to_tensors(batch: dict[str, np.ndarray], device: torch.device) -> dict[str, torch.Tensor]:
+    return {k: torch.from_numpy(v).to(device) for k, v in batch.items()}
+
+
+def train_ddpg(env_id: str, cfg: DDPGConfig, seed: int = 0, run_dir: Path | None = None,
+               progress: bool = True, device: str = "cpu", command: str = "",
+               resume: bool = False) -> DDPGRun:
+    """Train DDPG for ``cfg.total_steps`` steps; evaluate every ``cfg.eval_every`` steps."""
+    check_env_id(env_id)
+    torch.set_num_threads(cfg.torch_threads)
+    torch.manual_seed(seed)
+    rng = np.random.default_rng(seed)
+    env, eval_env = make_env(env_id), make_env(env_id)
+    env.action_space.seed(seed)
+    agent = make_ddpg_agent(cfg, env, device)
+    if resume:
+        raise runs.RunDirError("--resume is for HER runs; a DDPG run is short, start it again")
+    act_dim = env.action_space.shape[0]
+    low, high = env.action_space.low, env.action_space.high
+    half_range = (high - low) / 2
+    buffer = ReplayBuffer(env.observation_space.shape[0], act_dim, min(cfg.buffer_size, cfg.total_steps))
+    noise = make_noise(cfg.noise, (act_dim,), cfg.noise_sigma, rng, cfg.ou_theta)
+    metrics: list[dict[str, Any]] = []
+    if run_dir is not None:
+        runs.write_config({"algo": "ddpg", "env_id": env_id, "seed": seed, "command": command,
+                           "config": config_to_dict(cfg)}, Path(run_dir) / runs.CONFIG)
+
+    obs, _ = env.reset(seed=seed)
+    noise.reset()
+    episode_return, episode, last_return = 0.0, 0, float("nan")
+    recent: dict[str, float] = {}
+    t0 = time.perf_counter()
+    bar = tqdm(range(1, cfg.total_steps + 1), disable=not progress, desc=f"DDPG {env_id}",
+               unit="step", file=sys.stdout, dynamic_ncols=True, mininterval=0.5)
+    for step in bar:
+        # Select a_t = mu(s_t) + N_t (pure exploration before learning starts).
+        if step <= cfg.learning_starts:
+            act = env.action_space.sample()
+        else:
+            act = np.clip(agent.act(obs) + half_range * noise(), low, high).astype(np.float32)
+        next_obs, reward, terminated, truncated, _ = env.step(act)
+        # Only a real termination cuts the return; a time limit (truncated) does not.
+        buffer.add(obs, act, float(reward), next_obs, terminated)
+        obs = next_obs
+        episode_return += float(reward)
+        if step > cfg.learning_starts:
+            for _ in range(cfg.updates_per_step):
+                recent = agent.update(to_tensors(buffer.sample(cfg.batch_size, rng), agent.device))
+                agent.update_targets(cfg.tau)
+            if not np.isfinite(recent["critic_loss"]) or not np.isfinite(recent["actor_loss"]):
+                raise FloatingPointError(f"loss became NaN or inf at step {step}; lower the learning rates")
+        if terminated or truncated:
+            episode += 1
+            last_return = episode_return
+            metrics.append(_row(step, episode, last_return, None, recent, t0))
+            obs, _ = env.reset()
+            noise.reset()  # a fresh random process N for each episode
+            episode_return = 0.0
+        if step % cfg.eval_every == 0 or step == cfg.total_steps:
+            ev = evaluate_ddpg(agent, eval_env, cfg.eval_episodes, EVAL_SEED_OFFSET + seed)
+            metrics.append(_row(step, episode, None, ev["mean_return"], recent, t0))
+            bar.set_postfix(eval_return=f"{ev['mean_return']:.0f}", last_return=f"{last_return:.0f}",
+                            critic_loss=f"{recent.get('critic_loss', float('nan')):.3f}")
+            if run_dir is not None:
+                save_ddpg_run(Path(run_dir), env_id, cfg, env, agent, metrics, seed, command, step)
+    bar.close()
+    final = evaluate_ddpg(agent, eval_env, cfg.eval_episodes, EVAL_SEED_OFFSET + seed)
+    env.close()
+    eval_env.close()
+    return DDPGRun(agent, metrics, final, run_dir)
+
+
+def _row(step: int, episode: int, ep_return: float | None, eval_return: float | None,
+         losses: dict[str, float], t0: float) -> dict[str, Any]:
+    nan = float("nan")
+    return {"env_steps": step, "episode": episode, "wall_time": round(time.perf_counter() - t0, 2),
+            "episode_return": nan if ep_return is None else ep_return,
+            "eval_return": nan if eval_return is None else eval_return,
+            "critic_loss": losses.get("critic_loss", nan), "actor_loss": losses.get("actor_loss", nan),
+            "mean_q": losses.get("mean_q", nan)}
+
+
+def save_ddpg_run(run_dir: Path, env_id: str, cfg: DDPGConfig, env: gym.Env, agent: DDPG,
+                  metrics: list[dict[str, Any]], seed: int, command: str, step: int) -> None:
+    from her_lab.plots import plot_learning_curve
+
+    shapes = {"obs_dim": int(env.observation_space.shape[0]), "act_dim": int(env.action_space.shape[0])}
+    ckpt = runs.make_checkpoint(algo="ddpg", env_id=env_id, config=config_to_dict(cfg), shapes=shapes,
+                                agent_state=agent.state_dict(), progress={"env_steps": step},
+                                metrics=metrics, seed=seed, command=command)
+    runs.atomic_torch_save(ckpt, run_dir / runs.CHECKPOINT)
+    runs.write_metrics(metrics, run_dir / runs.METRICS)
+    plot_learning_curve([m for m in metrics if m["eval_return"] == m["eval_return"]], run_dir / runs.CURVE,
+                        x="env_steps", y="eval_return", title=f"DDPG on {env_id}",
+                        ylabel="evaluation return (10 episodes)", threshold=-200, threshold_label="-200")
+
+
+def load_ddpg_agent(checkpoint: dict[str, Any], device: str = "cpu") -> tuple[DDPG, gym.Env]:
+    """The agent of a loaded DDPG checkpoint and a fresh env for it."""
+    if checkpoint["algo"] != "ddpg":
+        raise runs.CheckpointError(f"checkpoint is a {checkpoint['algo']} agent, not plain DDPG")
+    cfg = config_from_dict("ddpg", checkpoint["config"])
+    env = make_env(checkpoint["env_id"])
+    if int(env.observation_space.shape[0]) != checkpoint["shapes"]["obs_dim"]:
+        raise runs.CheckpointError(f"checkpoint obs_dim does not match {checkpoint['env_id']}")
+    agent = make_ddpg_agent(cfg, env, device)
+    try:
+        agent.load_state_dict(checkpoint["agent"])
+    except (RuntimeError, KeyError) as err:
+        raise runs.CheckpointError(f"checkpoint weights do not fit the network: {err}") from err
+    return agent, env
+
+
+def ddpg_config_from_args(args: argparse.Namespace) -> DDPGConfig:
+    """Preset (default "fast") with --steps and --noise applied."""
+    from her_lab.cli import UsageError
+
+    try:
+        cfg = ddpg_preset(args.preset or "fast")
+    except KeyError as err:
+        raise UsageError(err.args[0]) from None
+    if args.steps is not None:
+        cfg = cfg.replace(total_steps=args.steps, eval_every=min(cfg.eval_every, args.steps))
+    if args.noise is not None:
+        cfg = cfg.replace(noise=NoiseKind.parse(args.noise))
+    return cfg

@@ -1,0 +1,209 @@
+"""The HER training loop (report Figure 1.2), as the reference implementations run it:
+
+    for epoch:                                   # then test episodes and a checkpoint
+        for cycle:
+            collect episodes_per_cycle episodes with pi_b, in parallel workers
+            store them in the episode buffer; update the normalisers
+            repeat n_batches: sample a relabelled minibatch, one DDPG step
+            soft-update the target networks
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from tqdm.auto import tqdm
+
+from her_lab import runs
+from her_lab.buffers import EpisodeBuffer
+from her_lab.config import HERConfig, config_from_dict, config_to_dict
+from her_lab.envs import check_goal_env, env_dims, make_env, make_vector_env, reward_function
+from her_lab.goal_agent import GoalAgent
+from her_lab.her import sample_her_batch
+from her_lab.plots import plot_learning_curve
+from her_lab.rollout import collect_goal_episodes, concat_episodes, evaluate_goal_policy
+
+TEST_SEED_OFFSET = 10_000_000
+
+
+@dataclass
+class HERRun:
+    agent: GoalAgent
+    metrics: list[dict[str, Any]]
+    run_dir: Path | None
+
+
+def _check_finite(values: dict[str, float], where: str) -> None:
+    bad = [k for k, v in values.items() if not np.isfinite(v)]
+    if bad:
+        raise FloatingPointError(f"{', '.join(bad)} became NaN or inf in {where}; "
+                                 "the last good checkpoint is kept. Lower the learning rates "
+                                 "or check the observations")
+
+
+def agent_for_env(cfg: HERConfig, env_id: str, device: str = "cpu") -> tuple[GoalAgent, dict[str, int]]:
+    env = make_env(env_id)
+    check_goal_env(env)
+    dims = env_dims(env)
+    agent = GoalAgent(cfg, dims["obs_dim"], dims["goal_dim"], env.action_space.low, env.action_space.high, device)
+    env.close()
+    return agent, dims
+
+
+def load_goal_agent(checkpoint: dict[str, Any], device: str = "cpu") -> GoalAgent:
+    """A GoalAgent with the weights and normaliser statistics of a loaded checkpoint."""
+    if checkpoint["algo"] != "her":
+        raise runs.CheckpointError(f"checkpoint is a {checkpoint['algo']} agent, not DDPG + HER")
+    cfg = config_from_dict("her", checkpoint["config"])
+    agent, dims = agent_for_env(cfg, checkpoint["env_id"], device)
+    for key in ("obs_dim", "goal_dim", "act_dim"):
+        if dims[key] != checkpoint["shapes"][key]:
+            raise runs.CheckpointError(
+                f"checkpoint {key}={checkpoint['shapes'][key]} but {checkpoint['env_id']} has {dims[key]}"
+            )
+    try:
+        agent.load_state_dict(checkpoint["agent"])
+    except (RuntimeError, KeyError) as err:
+        raise runs.CheckpointError(f"checkpoint weights do not fit the network: {err}") from err
+    return agent
+
+
+def train_her(
+    env_id: str,
+    cfg: HERConfig,
+    seed: int = 0,
+    run_dir: Path | None = None,
+    resume: bool = False,
+    progress: bool = True,
+    device: str = "cpu",
+    command: str = "",
+) -> HERRun:
+    """Train DDPG + HER on ``env_id`` for ``cfg.epochs`` epochs; returns agent and metrics."""
+    torch.set_num_threads(cfg.torch_threads)
+    torch.manual_seed(seed)
+    rng = np.random.default_rng(seed)
+    agent, dims = agent_for_env(cfg, env_id, device)
+    T = dims["horizon"]
+    buffer = EpisodeBuffer(dims["obs_dim"], dims["goal_dim"], dims["act_dim"], T, cfg.buffer_size)
+    reward_fn = reward_function(make_env(env_id))
+    metrics: list[dict[str, Any]] = []
+    start_epoch, env_steps, wall_offset = 0, 0, 0.0
+
+    if run_dir is not None:
+        run_dir = Path(run_dir)
+        if resume:
+            ckpt = runs.load_checkpoint(run_dir / runs.CHECKPOINT, env_id)
+            saved_cfg = config_from_dict("her", ckpt["config"])
+            if saved_cfg.replace(epochs=cfg.epochs) != cfg:
+                raise runs.RunDirError(
+                    f"--resume with a different config than {run_dir / runs.CONFIG}; "
+                    "resume with the same preset and options (only --epochs may change)"
+                )
+            agent.load_state_dict(ckpt["agent"])
+            metrics = list(ckpt["metrics"])
+            start_epoch = int(ckpt["progress"]["epoch"])
+            env_steps = int(ckpt["progress"]["env_steps"])
+            wall_offset = float(ckpt["progress"]["wall_time"])
+            state = torch.load(run_dir / runs.RESUME_STATE, map_location="cpu", weights_only=False)
+            if int(state["epoch"]) != start_epoch:
+                raise runs.CheckpointError("resume_state.pt does not match checkpoint.pt; cannot resume")
+            buffer.load_state_dict(state["buffer"])
+            rng.bit_generator.state = state["rng"]
+            torch.set_rng_state(state["torch_rng"])
+            runs.write_metrics(metrics, run_dir / runs.METRICS)  # drops any row past the checkpoint
+        runs.write_config({"algo": "her", "env_id": env_id, "seed": seed, "command": command,
+                           "config": config_to_dict(cfg)}, run_dir / runs.CONFIG)
+
+    train_envs = make_vector_env(env_id, cfg.workers, seed, cfg.grasped_start_prob)
+    test_envs = make_vector_env(env_id, cfg.workers, seed + 1)
+    rounds = cfg.episodes_per_cycle // cfg.workers
+    terminal_step = T - 1 if cfg.terminal_on_timeout else None
+    total = cfg.epochs * cfg.cycles
+    bar = tqdm(total=total, initial=start_epoch * cfg.cycles, disable=not progress,
+               desc=f"HER {env_id}", unit="cycle", file=sys.stdout, dynamic_ncols=True)
+    t0 = time.perf_counter() - wall_offset
+
+    def behaviour(o: np.ndarray, g: np.ndarray) -> np.ndarray:
+        return agent.act(o, g, explore=True, rng=rng)
+
+    def deterministic(o: np.ndarray, g: np.ndarray) -> np.ndarray:
+        return agent.act(o, g)
+
+    try:
+        for epoch in range(start_epoch, cfg.epochs):
+            losses: list[dict[str, float]] = []
+            train_success: list[float] = []
+            for cycle in range(cfg.cycles):
+                # Sample goals and initial states; run pi_b for T steps in every worker.
+                episode_seed = seed * 1_000_003 + (epoch * cfg.cycles + cycle) * 97
+                batches = [collect_goal_episodes(train_envs, behaviour, T, seed=episode_seed + i * 7)
+                           for i in range(rounds)]
+                episodes = concat_episodes(batches)
+                env_steps += episodes["act"].shape[0] * T
+                train_success.extend(episodes["success"].tolist())
+                slots = buffer.store(episodes)
+                # Normalise with the goals the learner will see: relabel the new episodes.
+                fresh = sample_her_batch(buffer, len(slots) * T, cfg.strategy, cfg.k, reward_fn, rng, slots)
+                agent.update_normalizers(fresh)
+                # "for t = 1, N: sample a minibatch B from R; one step of optimization".
+                for _ in range(cfg.n_batches):
+                    batch = sample_her_batch(buffer, cfg.batch_size, cfg.strategy, cfg.k, reward_fn, rng)
+                    losses.append(agent.learn(batch, terminal_step))
+                _check_finite(losses[-1], f"the update of epoch {epoch}, cycle {cycle}")
+                agent.update_targets()
+                bar.update(1)
+                if cycle % 5 == 4 or cycle == cfg.cycles - 1:
+                    last = metrics[-1]["test_success"] if metrics else float("nan")
+                    bar.set_postfix(test_success=f"{last:.2f}", train_success=f"{np.mean(train_success):.2f}",
+                                    q=f"{losses[-1]['mean_q']:.1f}", steps=env_steps)
+            test = evaluate_goal_policy(test_envs, deterministic, T, cfg.test_episodes,
+                                        seed=TEST_SEED_OFFSET + seed * 1000 + epoch)
+            row = {
+                "epoch": epoch + 1, "env_steps": env_steps, "episodes": buffer.episodes_seen,
+                "updates": agent.ddpg.updates, "wall_time": round(time.perf_counter() - t0, 2),
+                "train_success": float(np.mean(train_success)), "test_success": test["success_rate"],
+                "test_return": test["mean_return"],
+                "critic_loss": float(np.mean([x["critic_loss"] for x in losses])),
+                "actor_loss": float(np.mean([x["actor_loss"] for x in losses])),
+                "mean_q": float(np.mean([x["mean_q"] for x in losses])),
+            }
+            _check_finite({k: v for k, v in row.items() if isinstance(v, float)}, f"epoch {epoch + 1}")
+            metrics.append(row)
+            bar.set_postfix(test_success=f"{row['test_success']:.2f}",
+                            train_success=f"{row['train_success']:.2f}", q=f"{row['mean_q']:.1f}", steps=env_steps)
+            if run_dir is not None:
+                save_her_run(run_dir, env_id, cfg, dims, agent, buffer, rng, metrics, seed, command,
+                             epoch + 1, env_steps, row["wall_time"])
+    finally:
+        bar.close()
+        train_envs.close()
+        test_envs.close()
+    return HERRun(agent, metrics, run_dir)
+
+
+def save_her_run(run_dir: Path, env_id: str, cfg: HERConfig, dims: dict[str, int], agent: GoalAgent,
+                 buffer: EpisodeBuffer, rng: np.random.Generator, metrics: list[dict[str, Any]],
+                 seed: int, command: str, epoch: int, env_steps: int, wall_time: float) -> None:
+    """Resume state first, then the checkpoint that points at it, then metrics and curve."""
+    runs.atomic_torch_save({"epoch": epoch, "buffer": buffer.state_dict(), "rng": rng.bit_generator.state,
+                            "torch_rng": torch.get_rng_state()}, run_dir / runs.RESUME_STATE)
+    ckpt = runs.make_checkpoint(
+        algo="her", env_id=env_id, config=config_to_dict(cfg), shapes=dims, agent_state=agent.state_dict(),
+        progress={"epoch": epoch, "env_steps": env_steps, "wall_time": wall_time},
+        metrics=metrics, seed=seed, command=command)
+    runs.atomic_torch_save(ckpt, run_dir / runs.CHECKPOINT)
+    runs.write_metrics(metrics, run_dir / runs.METRICS)
+    plot_learning_curve(metrics, run_dir / runs.CURVE, x="env_steps", y="test_success",
+                        title=f"DDPG + HER ({cfg.strategy}, k={cfg.k}) on {env_id}",
+                        ylabel="test success rate", threshold=0.9, threshold_label="0.9")
+
+
+def summary_json(metrics: list[dict[str, Any]]) -> str:
+    return json.dumps(metrics[-1] if metrics else {}, indent=2)
