@@ -91,6 +91,7 @@ def train_ddpg(env_id: str, cfg: DDPGConfig, seed: int = 0, run_dir: Path | None
     noise = make_noise(cfg.noise, (act_dim,), cfg.noise_sigma, rng, cfg.ou_theta)
     metrics: list[dict[str, Any]] = []
     if run_dir is not None:
+        Path(run_dir).mkdir(parents=True, exist_ok=True)
         runs.write_config({"algo": "ddpg", "env_id": env_id, "seed": seed, "command": command,
                            "config": config_to_dict(cfg)}, Path(run_dir) / runs.CONFIG)
 

@@ -98,6 +98,7 @@ def train_her(
 
     if run_dir is not None:
         run_dir = Path(run_dir)
+        run_dir.mkdir(parents=True, exist_ok=True)
         if resume:
             ckpt = runs.load_checkpoint(run_dir / runs.CHECKPOINT, env_id)
             saved_cfg = config_from_dict("her", ckpt["config"])

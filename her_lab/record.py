@@ -1,0 +1,466 @@
+"""Recording replayable goal-env episodes, restoring their MuJoCo states, and the
+small pieces of RL logic the replay viewer draws (hindsight markers, Q landscape,
+what-if rollouts).
+
+A recording holds E episodes of T steps. Per-state arrays have T+1 entries
+(s_0..s_T), per-transition arrays T (a_0..a_{T-1}). It is saved as ONE ``.npz``
+file with a JSON ``meta`` entry (format, version, env id, source, seed).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import zipfile
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Protocol
+
+import gymnasium as gym
+import numpy as np
+
+from her_lab import __version__
+from her_lab.her import GoalStrategy, RewardFn, candidate_goals
+
+FORMAT = "her_lab.recording"
+FORMAT_VERSION = 1
+
+Policy = Callable[[np.ndarray, np.ndarray], np.ndarray]
+"""(obs (B, obs_dim), goal (B, goal_dim)) -> actions (B, act_dim)."""
+QFunction = Callable[[np.ndarray, np.ndarray, "np.ndarray | None"], np.ndarray]
+"""(obs (B, obs_dim), goal (B, goal_dim), act (B, act_dim) or None = pi(s||g)) -> Q (B,)."""
+
+
+class RecordingError(ValueError):
+    """An unreadable, foreign or inconsistent recording, with what to do about it."""
+
+
+class GoalAgentLike(Protocol):
+    def act(self, obs: np.ndarray, goal: np.ndarray) -> np.ndarray: ...
+
+    def q_value(self, obs: np.ndarray, goal: np.ndarray, act: np.ndarray | None = None) -> np.ndarray: ...
+
+
+# Arrays saved in the .npz, with the number of leading (episode, step) axes.
+_STATE_ARRAYS = ("qpos", "qvel", "act", "mocap_pos", "mocap_quat", "time", "sim_state",
+                 "obs", "achieved_goal", "desired_goal", "grip_pos")
+_STEP_ARRAYS = ("actions", "rewards", "success", "q_values")
+
+
+@dataclass
+class Recording:
+    """E recorded episodes of T steps (shapes below use E, T and the model sizes).
+
+    States (T+1 per episode): ``qpos`` (E, T+1, nq), ``qvel`` (E, T+1, nv), ``act``
+    (E, T+1, na), ``mocap_pos`` (E, T+1, nmocap, 3), ``mocap_quat`` (E, T+1, nmocap, 4),
+    ``time`` (E, T+1), ``sim_state`` (E, T+1, nstate): the full mjSTATE_INTEGRATION
+    vector (it adds the solver warm start and ctrl, needed to continue exactly),
+    ``obs`` (E, T+1, obs_dim), ``achieved_goal`` / ``desired_goal`` (E, T+1, goal_dim),
+    ``grip_pos`` (E, T+1, 3).
+    Transitions (T per episode): ``actions`` (E, T, act_dim), ``rewards`` (E, T),
+    ``success`` (E, T) (info["is_success"] after each step), ``q_values`` (E, T):
+    the critic's Q(s_t || g, a_t), NaN when the policy has no critic.
+    """
+
+    env_id: str
+    source: str
+    seed: int
+    qpos: np.ndarray
+    qvel: np.ndarray
+    act: np.ndarray
+    mocap_pos: np.ndarray
+    mocap_quat: np.ndarray
+    time: np.ndarray
+    sim_state: np.ndarray
+    obs: np.ndarray
+    achieved_goal: np.ndarray
+    desired_goal: np.ndarray
+    grip_pos: np.ndarray
+    actions: np.ndarray
+    rewards: np.ndarray
+    success: np.ndarray
+    q_values: np.ndarray
+    distance_threshold: float = 0.05
+    dt: float = 0.04
+    has_object: bool = True
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    # ------------------------------------------------------------------ shape
+    @property
+    def n_episodes(self) -> int:
+        return int(self.qpos.shape[0])
+
+    @property
+    def horizon(self) -> int:
+        """T, the number of transitions per episode."""
+        return int(self.actions.shape[1])
+
+    @property
+    def final_success(self) -> np.ndarray:
+        """info["is_success"] at the last step, shape (E,)."""
+        return self.success[:, -1]
+
+    def distance_to_goal(self, episode: int) -> np.ndarray:
+        """|ag_t - g_t| of one episode, shape (T+1,)."""
+        return np.linalg.norm(self.achieved_goal[episode] - self.desired_goal[episode], axis=-1)
+
+    def object_pos(self, episode: int) -> np.ndarray | None:
+        """Object positions (T+1, 3) of one episode, None on FetchReach (no object)."""
+        return self.achieved_goal[episode] if self.has_object else None
+
+    def check(self) -> None:
+        """Raise RecordingError when the arrays do not fit together."""
+        e, t1 = self.qpos.shape[:2]
+        for name in _STATE_ARRAYS:
+            if getattr(self, name).shape[:2] != (e, t1):
+                raise RecordingError(f"recording array {name} has shape {getattr(self, name).shape}, "
+                                     f"expected ({e}, {t1}, ...)")
+        for name in _STEP_ARRAYS:
+            if getattr(self, name).shape[:2] != (e, t1 - 1):
+                raise RecordingError(f"recording array {name} has shape {getattr(self, name).shape}, "
+                                     f"expected ({e}, {t1 - 1}, ...)")
+
+    def episode(self, index: int) -> int:
+        """``index`` checked against the number of episodes."""
+        if not 0 <= index < self.n_episodes:
+            raise IndexError(f"episode {index} out of range [0, {self.n_episodes - 1}]")
+        return int(index)
+
+    # ------------------------------------------------------------------ files
+    def metadata(self) -> dict[str, Any]:
+        import mujoco
+
+        return {"format": FORMAT, "format_version": FORMAT_VERSION, "env_id": self.env_id,
+                "source": self.source, "seed": int(self.seed), "episodes": self.n_episodes,
+                "horizon": self.horizon, "distance_threshold": float(self.distance_threshold),
+                "dt": float(self.dt), "has_object": bool(self.has_object),
+                "her_lab_version": __version__, "mujoco_version": mujoco.__version__,
+                "extra": self.extra}
+
+    def save(self, path: str | Path) -> Path:
+        """Write the recording to ONE .npz file (atomically); returns the path."""
+        self.check()
+        path = Path(path)
+        arrays = {name: getattr(self, name) for name in _STATE_ARRAYS + _STEP_ARRAYS}
+        meta = np.array(json.dumps(self.metadata()))
+        tmp = path.with_name(path.name + ".tmp")
+        with open(tmp, "wb") as f:
+            np.savez_compressed(f, meta=meta, **arrays)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path) -> "Recording":
+        """Read a file written by ``save``; RecordingError says what is wrong otherwise."""
+        path = Path(path)
+        if not path.is_file():
+            raise RecordingError(f"recording {path} does not exist; make one with her_lab.record.record_episodes")
+        try:
+            with np.load(path, allow_pickle=False) as npz:
+                meta = _read_meta(npz, path)
+                arrays = {name: npz[name] for name in _STATE_ARRAYS + _STEP_ARRAYS if name in npz.files}
+        except RecordingError:
+            raise
+        except (zipfile.BadZipFile, OSError, EOFError, ValueError) as err:
+            raise RecordingError(f"{path} is not a readable .npz recording ({type(err).__name__}: {err})") from err
+        missing = [n for n in _STATE_ARRAYS + _STEP_ARRAYS if n not in arrays]
+        if missing:
+            raise RecordingError(f"{path} is a truncated recording: missing arrays {missing}")
+        rec = cls(env_id=meta["env_id"], source=meta["source"], seed=int(meta["seed"]),
+                  distance_threshold=float(meta["distance_threshold"]), dt=float(meta["dt"]),
+                  has_object=bool(meta["has_object"]), extra=dict(meta.get("extra", {})), **arrays)
+        rec.check()
+        return rec
+
+
+def _read_meta(npz: Any, path: Path) -> dict[str, Any]:
+    if "meta" not in npz.files:
+        raise RecordingError(f"{path} is an .npz file but not a her_lab recording (no 'meta' entry)")
+    try:
+        meta = json.loads(str(npz["meta"]))
+    except (json.JSONDecodeError, ValueError) as err:
+        raise RecordingError(f"{path}: the 'meta' entry is not JSON; not a her_lab recording") from err
+    if not isinstance(meta, dict) or meta.get("format") != FORMAT:
+        raise RecordingError(f"{path} is an .npz file but not a her_lab recording (its meta has no format {FORMAT!r})")
+    if meta.get("format_version") != FORMAT_VERSION:
+        raise RecordingError(f"{path} has recording format {meta.get('format_version')}, this her_lab reads "
+                             f"{FORMAT_VERSION}; record it again or use her_lab {meta.get('her_lab_version')}")
+    return meta
+
+
+# ---------------------------------------------------------------------- policies
+@dataclass
+class PolicySource:
+    """What drives the episodes: an action function, an optional critic, a label."""
+
+    act: Policy
+    q: QFunction | None
+    source: str
+    env_id: str | None = None
+
+
+def resolve_policy(policy: "str | Path | GoalAgentLike", action_space: gym.spaces.Box | None = None,
+                   seed: int = 0) -> PolicySource:
+    """``"random"``, ``"zero"``, a checkpoint path, or an agent with ``act``/``q_value``."""
+    if isinstance(policy, str) and policy in ("random", "zero"):
+        if action_space is None:
+            raise ValueError(f"policy {policy!r} needs the env's action space")
+        return PolicySource(_fixed_policy(policy, action_space, seed), None, policy)
+    if isinstance(policy, (str, Path)):
+        from her_lab.runs import load_checkpoint
+        from her_lab.train_her import load_goal_agent
+
+        ckpt = load_checkpoint(Path(policy))
+        agent = load_goal_agent(ckpt)
+        return PolicySource(agent.act, agent.q_value, f"checkpoint:{policy}", ckpt["env_id"])
+    if hasattr(policy, "act") and hasattr(policy, "q_value"):
+        return PolicySource(policy.act, policy.q_value, "agent")
+    raise ValueError(f"policy must be 'random', 'zero', a checkpoint path or a GoalAgent, got {policy!r}")
+
+
+def _fixed_policy(kind: str, space: gym.spaces.Box, seed: int) -> Policy:
+    rng = np.random.default_rng(seed)
+    low, high = space.low.astype(np.float32), space.high.astype(np.float32)
+
+    def act(obs: np.ndarray, goal: np.ndarray) -> np.ndarray:
+        shape = (obs.shape[0], low.shape[0])
+        if kind == "zero":
+            return np.zeros(shape, dtype=np.float32)
+        return rng.uniform(low, high, size=shape).astype(np.float32)
+
+    return act
+
+
+# ---------------------------------------------------------------------- recording
+def sim_state_size(model: Any) -> int:
+    import mujoco
+
+    return int(mujoco.mj_stateSize(model, int(mujoco.mjtState.mjSTATE_INTEGRATION)))
+
+
+def _snapshot(env: gym.Env) -> dict[str, np.ndarray]:
+    """The MuJoCo state and observation of ``env`` now, one entry per state array."""
+    import mujoco
+
+    u = env.unwrapped
+    model, data = u.model, u.data
+    state = np.empty(sim_state_size(model))
+    mujoco.mj_getState(model, data, state, int(mujoco.mjtState.mjSTATE_INTEGRATION))
+    obs = u._get_obs()
+    return {"qpos": data.qpos.copy(), "qvel": data.qvel.copy(), "act": data.act.copy(),
+            "mocap_pos": data.mocap_pos.copy(), "mocap_quat": data.mocap_quat.copy(),
+            "time": np.float64(data.time), "sim_state": state, "obs": obs["observation"].copy(),
+            "achieved_goal": obs["achieved_goal"].copy(), "desired_goal": obs["desired_goal"].copy(),
+            "grip_pos": u._utils.get_site_xpos(model, data, "robot0:grip").copy()}
+
+
+def _record_one(env: gym.Env, src: PolicySource, seed: int) -> dict[str, np.ndarray]:
+    """One episode as arrays (T+1 states, T transitions)."""
+    o, _ = env.reset(seed=seed)
+    states, steps = [_snapshot(env)], []
+    done = False
+    while not done:
+        obs, goal = o["observation"][None], o["desired_goal"][None]
+        a = np.asarray(src.act(obs, goal), dtype=np.float32)
+        q = float(src.q(obs, goal, a)[0]) if src.q is not None else np.nan
+        o, r, terminated, truncated, info = env.step(a[0])
+        done = terminated or truncated
+        states.append(_snapshot(env))
+        steps.append({"actions": a[0], "rewards": np.float32(r), "q_values": np.float32(q),
+                      "success": np.float32(info.get("is_success", 0.0))})
+    out = {k: np.stack([s[k] for s in states]) for k in states[0]}
+    out.update({k: np.stack([s[k] for s in steps]) for k in steps[0]})
+    return out
+
+
+def record_episodes(policy: "str | Path | GoalAgentLike" = "random", env_id: str | None = None,
+                    episodes: int = 3, seed: int = 0) -> Recording:
+    """Run ``policy`` deterministically for ``episodes`` episodes (reset seeds seed+e).
+
+    ``policy``: ``"random"`` (uniform actions), ``"zero"``, a checkpoint path (its env
+    id is used when ``env_id`` is None) or a GoalAgent. Returns a Recording.
+    """
+    from her_lab.envs import make_env
+
+    if episodes <= 0:
+        raise ValueError(f"episodes must be positive, got {episodes}")
+    src = resolve_policy(policy, None, seed) if not _is_fixed(policy) else None
+    env_id = env_id or (src.env_id if src else None)
+    if env_id is None:
+        raise ValueError("env_id is needed for a 'random' or 'zero' policy or a bare agent")
+    if src is not None and src.env_id is not None and src.env_id != env_id:
+        raise ValueError(f"the checkpoint was trained on {src.env_id}, not {env_id}")
+    env = make_env(env_id)
+    try:
+        src = src or resolve_policy(policy, env.action_space, seed)
+        eps = [_record_one(env, src, seed + e) for e in range(episodes)]
+        u = env.unwrapped
+        return Recording(env_id=env_id, source=src.source, seed=seed,
+                         distance_threshold=float(getattr(u, "distance_threshold", 0.05)),
+                         dt=float(u.dt), has_object=bool(getattr(u, "has_object", True)),
+                         **{k: np.stack([ep[k] for ep in eps]) for k in eps[0]})
+    finally:
+        env.close()
+
+
+def _is_fixed(policy: object) -> bool:
+    return isinstance(policy, str) and policy in ("random", "zero")
+
+
+# ---------------------------------------------------------------------- restoring
+def restore_state(env: gym.Env, recording: Recording, episode: int, step: int) -> None:
+    """Put ``env``'s MuJoCo state (and its desired goal) at ``step`` of ``episode``.
+
+    Uses the full integration state when its size fits the model, else qpos, qvel,
+    act, mocap pose and time; then mj_forward.
+    """
+    import mujoco
+
+    e = recording.episode(episode)
+    if not 0 <= step <= recording.horizon:
+        raise IndexError(f"step {step} out of range [0, {recording.horizon}]")
+    u = env.unwrapped
+    model, data = u.model, u.data
+    if data.qpos.shape != recording.qpos.shape[2:]:
+        raise RecordingError(f"the env has nq={model.nq}, the recording ({recording.env_id}) "
+                             f"nq={recording.qpos.shape[2]}; use make_env({recording.env_id!r})")
+    state = recording.sim_state[e, step]
+    if state.shape[0] == sim_state_size(model):
+        mujoco.mj_setState(model, data, state, int(mujoco.mjtState.mjSTATE_INTEGRATION))
+    else:
+        _set_named_state(data, recording, e, step)
+    if hasattr(u, "goal"):
+        u.goal = recording.desired_goal[e, step].copy()
+    mujoco.mj_forward(model, data)
+    if hasattr(u, "_render_callback"):
+        u._render_callback()  # moves the target site (rendering only) and calls mj_forward
+
+
+def _set_named_state(data: Any, rec: Recording, e: int, step: int) -> None:
+    data.qpos[:] = rec.qpos[e, step]
+    data.qvel[:] = rec.qvel[e, step]
+    if data.act.size:
+        data.act[:] = rec.act[e, step]
+    if data.mocap_pos.size:
+        data.mocap_pos[:] = rec.mocap_pos[e, step]
+        data.mocap_quat[:] = rec.mocap_quat[e, step]
+    data.time = float(rec.time[e, step])
+
+
+# ---------------------------------------------------------------------- viewer logic
+@dataclass
+class HindsightMarkers:
+    """The k hindsight goals of one transition: goals (k, goal_dim), source_steps (k,),
+    rewards (k,) = r(ag_{t+1}, g') (0 reached, -1 not)."""
+
+    strategy: str
+    goals: np.ndarray
+    source_steps: np.ndarray
+    rewards: np.ndarray
+
+
+def hindsight_markers(recording: Recording, episode: int, t: int, strategy: GoalStrategy | str, k: int,
+                      rng: np.random.Generator, reward_fn: RewardFn) -> HindsightMarkers:
+    """What ``strategy`` would relabel transition t with (her.candidate_goals, all the
+    recording's episodes as the ``random`` pool), with rewards recomputed by reward_fn.
+    Empty at t = T, the final state, which starts no transition."""
+    e = recording.episode(episode)
+    strategy = GoalStrategy.parse(strategy)
+    ag = recording.achieved_goal[e]
+    if t >= recording.horizon:
+        goals, steps = np.zeros((0, ag.shape[1])), np.zeros(0, dtype=np.int64)
+    else:
+        goals, steps = candidate_goals(ag, t, strategy, k, rng, other_episodes=recording.achieved_goal)
+    next_ag = np.repeat(ag[min(t + 1, recording.horizon)][None], len(goals), axis=0)
+    rewards = np.asarray(reward_fn(next_ag, goals, None), dtype=np.float32) if len(goals) else np.zeros(0, np.float32)
+    return HindsightMarkers(strategy.value, goals, steps, rewards.reshape(-1))
+
+
+def goal_grid(recording: Recording, n: int = 8, margin: float = 0.15) -> np.ndarray:
+    """Candidate goals on an n x n x n//2 grid around the recording's goals and
+    achieved goals (the table area), shape (N, 3)."""
+    pts = np.concatenate([recording.achieved_goal.reshape(-1, 3), recording.desired_goal.reshape(-1, 3)])
+    lo, hi = pts.min(0) - margin, pts.max(0) + margin
+    lo[2] = max(lo[2], pts[:, 2].min() - 0.01)
+    hi[2] = max(hi[2], lo[2] + 0.3)
+    axes = [np.linspace(lo[i], hi[i], n if i < 2 else max(n // 2, 2)) for i in range(3)]
+    return np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
+
+
+@dataclass
+class WhatIf:
+    """A rollout from a recorded state toward another goal: grip_pos (n+1, 3),
+    achieved_goal (n+1, goal_dim), rewards (n,), success at the end."""
+
+    goal: np.ndarray
+    grip_pos: np.ndarray
+    achieved_goal: np.ndarray
+    rewards: np.ndarray
+    success: bool
+
+    def as_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+def rollout_from(env: gym.Env, recording: Recording, episode: int, step: int, goal: np.ndarray,
+                 policy: Policy, steps: int | None = None) -> WhatIf:
+    """Restore ``step`` of ``episode``, replace the goal by ``goal`` (goal_dim,) and run
+    ``policy`` for ``steps`` steps (default: the rest of the episode, a full T from the
+    last state). ``env`` must have been reset once."""
+    restore_state(env, recording, episode, step)
+    u = env.unwrapped
+    u.goal = np.asarray(goal, dtype=np.float64).copy()
+    n = steps if steps is not None else (recording.horizon - step or recording.horizon)
+    o = u._get_obs()
+    grip, ag, rewards, info = [_grip(u)], [o["achieved_goal"].copy()], [], {}
+    for _ in range(n):
+        a = np.asarray(policy(o["observation"][None], o["desired_goal"][None]))[0]
+        o, r, _term, _trunc, info = u.step(a)
+        grip.append(_grip(u))
+        ag.append(o["achieved_goal"].copy())
+        rewards.append(r)
+    success = bool(info.get("is_success", 0.0)) if n else \
+        bool(np.linalg.norm(ag[-1] - u.goal) < recording.distance_threshold)
+    return WhatIf(u.goal.copy(), np.stack(grip), np.stack(ag), np.asarray(rewards, dtype=np.float32), success)
+
+
+def _grip(u: Any) -> np.ndarray:
+    return u._utils.get_site_xpos(u.model, u.data, "robot0:grip").copy()
+
+
+@dataclass
+class AgentCallbacks:
+    """What the viewer asks of an agent, with no RL inside the viewer.
+
+    ``q_landscape(obs (obs_dim,), goals (N, goal_dim)) -> Q (N,)`` = Q(s, mu(s, g), g);
+    ``what_if(episode, step, goal (goal_dim,)) -> WhatIf``.
+    """
+
+    q_landscape: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None
+    what_if: Callable[[int, int, np.ndarray], WhatIf] | None = None
+
+
+def agent_callbacks(agent: GoalAgentLike, recording: Recording) -> AgentCallbacks:
+    """Q landscape and what-if rollouts of ``agent`` (one private env for rollouts)."""
+    import threading
+
+    from her_lab.envs import make_env
+
+    env_box: list[gym.Env] = []
+    lock = threading.Lock()
+
+    def q_landscape(obs: np.ndarray, goals: np.ndarray) -> np.ndarray:
+        return np.asarray(agent.q_value(np.repeat(obs[None], len(goals), 0), goals), dtype=np.float32)
+
+    def what_if(episode: int, step: int, goal: np.ndarray) -> WhatIf:
+        with lock:
+            if not env_box:
+                env_box.append(make_env(recording.env_id))
+                env_box[0].reset(seed=recording.seed)
+            return rollout_from(env_box[0], recording, episode, step, goal, agent.act)
+
+    return AgentCallbacks(q_landscape, what_if)

@@ -1,0 +1,46 @@
+import pytest
+
+from her_lab.config import (HERConfig, config_from_dict, config_to_dict, ddpg_preset, her_preset)
+from her_lab.noise import NoiseKind
+
+
+def test_ddpg_paper_preset_is_the_reports_numbers():
+    cfg = ddpg_preset("paper")
+    assert (cfg.actor_lr, cfg.critic_lr, cfg.critic_weight_decay) == (1e-4, 1e-3, 1e-2)
+    assert (cfg.gamma, cfg.tau, cfg.batch_size, cfg.buffer_size) == (0.99, 1e-3, 64, 1_000_000)
+    assert cfg.noise == NoiseKind.OU and cfg.noise_sigma == 0.2 and cfg.ou_theta == 0.15
+    assert cfg.hidden_sizes == (400, 300)
+
+
+def test_her_presets():
+    paper = her_preset("FetchPush-v4", "paper")
+    assert (paper.cycles, paper.episodes_per_cycle, paper.n_batches, paper.batch_size) == (50, 16, 40, 128)
+    assert (paper.polyak, paper.actor_lr, paper.buffer_size) == (0.95, 1e-3, 1_000_000)
+    base = her_preset("FetchPush-v4", "baselines")
+    assert base.hidden_sizes == (256, 256, 256) and base.batch_size == 256 and base.k == 4
+    assert (base.gamma, base.action_l2, base.random_eps, base.noise_eps) == (0.98, 1.0, 0.3, 0.2)
+    assert her_preset("FetchPickAndPlace-v4").grasped_start_prob > 0
+    assert her_preset("FetchPickAndPlace-v4", "paper").grasped_start_prob == 0
+
+
+def test_unknown_presets_name_the_choices():
+    with pytest.raises(KeyError, match="paper"):
+        ddpg_preset("turbo")
+    with pytest.raises(KeyError, match="baselines"):
+        her_preset("FetchPush-v4", "turbo")
+
+
+def test_config_validation():
+    with pytest.raises(ValueError, match="unknown goal strategy"):
+        HERConfig(strategy="best")
+    with pytest.raises(ValueError, match="multiple of"):
+        HERConfig(episodes_per_cycle=3, workers=2)
+    assert HERConfig(k=4).relabel_probability == pytest.approx(0.8)
+    assert HERConfig(strategy="none").relabel_probability == 0.0
+
+
+def test_config_dict_round_trip():
+    for cfg, kind in ((ddpg_preset("fast"), "ddpg"), (her_preset("FetchReach-v4"), "her")):
+        assert config_from_dict(kind, config_to_dict(cfg)) == cfg
+    with pytest.raises(ValueError, match="unknown fields"):
+        config_from_dict("her", {"lr": 1})

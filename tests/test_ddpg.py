@@ -1,0 +1,122 @@
+import numpy as np
+import pytest
+import torch
+
+from her_lab.ddpg import DDPG, actor_loss, critic_loss, critic_targets, soft_update
+from her_lab.networks import MLPActor, PaperActor, PaperCritic
+
+
+def test_soft_update_arithmetic():
+    src, tgt = torch.nn.Linear(3, 2), torch.nn.Linear(3, 2)
+    before = [p.clone() for p in tgt.parameters()]
+    soft_update(tgt, src, tau=0.1)
+    for b, t, s in zip(before, tgt.parameters(), src.parameters()):
+        assert torch.allclose(t, 0.1 * s + 0.9 * b, atol=1e-7)
+
+
+def test_soft_update_extremes_and_range():
+    src, tgt = torch.nn.Linear(3, 2), torch.nn.Linear(3, 2)
+    before = [p.clone() for p in tgt.parameters()]
+    soft_update(tgt, src, 0.0)
+    assert all(torch.equal(b, t) for b, t in zip(before, tgt.parameters()))
+    soft_update(tgt, src, 1.0)
+    assert all(torch.equal(s, t) for s, t in zip(src.parameters(), tgt.parameters()))
+    with pytest.raises(ValueError, match="tau"):
+        soft_update(tgt, src, 1.5)
+
+
+def test_paper_init_ranges():
+    torch.manual_seed(0)
+    low, high = torch.tensor([-2.0]), torch.tensor([2.0])
+    actor = PaperActor(3, low, high, (400, 300), 3e-3)
+    critic = PaperCritic(3, 1, (400, 300), 3e-3)
+    assert actor.fc1.weight.abs().max() <= 1 / np.sqrt(3)
+    assert actor.fc2.weight.abs().max() <= 1 / np.sqrt(400)
+    assert critic.fc2.weight.shape == (300, 401), "the action must enter at the second layer"
+    assert critic.fc2.weight.abs().max() <= 1 / np.sqrt(401)
+    for final in (actor.out, critic.out):
+        assert final.weight.abs().max() <= 3e-3 and final.bias.abs().max() <= 3e-3
+    # near-zero initial outputs, as the paper intends
+    obs = torch.randn(64, 3)
+    assert critic(obs, actor(obs)).abs().max() < 0.05
+
+
+def test_actor_output_inside_bounds():
+    low, high = torch.tensor([-2.0, 0.0]), torch.tensor([2.0, 1.0])
+    actor = MLPActor(5, low, high, (32,))
+    with torch.no_grad():
+        for layer in actor.net:
+            if isinstance(layer, torch.nn.Linear):
+                layer.weight.mul_(100)  # saturate tanh
+        out = actor(torch.randn(1000, 5) * 10)
+    assert (out >= low).all() and (out <= high).all()
+    assert out[:, 0].min() < -1.9 and out[:, 1].max() > 0.95
+
+
+def test_critic_targets_termination_and_clip():
+    r = torch.tensor([-1.0, -1.0, 0.0])
+    q_next = torch.tensor([-10.0, -10.0, 5.0])
+    done = torch.tensor([0.0, 1.0, 0.0])
+    y = critic_targets(r, q_next, 0.9, done)
+    assert torch.allclose(y, torch.tensor([-10.0, -1.0, 4.5]))
+    # no termination: every state bootstraps
+    assert torch.allclose(critic_targets(r, q_next, 0.9), torch.tensor([-10.0, -10.0, 4.5]))
+    # clipped to [-1/(1-gamma), 0]
+    y = critic_targets(r, torch.tensor([-100.0, -100.0, 5.0]), 0.9, clip=(-10.0, 0.0))
+    assert torch.allclose(y, torch.tensor([-10.0, -10.0, 0.0]))
+
+
+def test_losses():
+    q, y = torch.tensor([1.0, 2.0]), torch.tensor([0.0, 0.0])
+    assert critic_loss(q, y).item() == pytest.approx(2.5)
+    assert actor_loss(torch.tensor([-1.0, -3.0])).item() == pytest.approx(2.0)
+    assert actor_loss(torch.tensor([0.0]), torch.tensor([[0.5, 0.5]]), 2.0).item() == pytest.approx(0.5)
+
+
+def _agent(seed: int) -> DDPG:
+    torch.manual_seed(seed)
+    low, high = torch.tensor([-1.0]), torch.tensor([1.0])
+    return DDPG(PaperActor(3, low, high, (32, 32)), PaperCritic(3, 1, (32, 32)),
+                actor_lr=1e-3, critic_lr=1e-3, gamma=0.99)
+
+
+def _batch(seed: int) -> dict:
+    g = torch.Generator().manual_seed(seed)
+    return {"obs": torch.randn(16, 3, generator=g), "act": torch.rand(16, 1, generator=g) * 2 - 1,
+            "rew": torch.randn(16, generator=g), "next_obs": torch.randn(16, 3, generator=g),
+            "terminated": torch.zeros(16)}
+
+
+def test_update_is_deterministic_under_seed_and_learns():
+    a, b = _agent(0), _agent(0)
+    la = [a.update(_batch(i)) for i in range(5)]
+    lb = [b.update(_batch(i)) for i in range(5)]
+    assert la == lb
+    # fitting a fixed batch drives the critic loss down
+    agent, batch = _agent(1), _batch(99)
+    first = agent.update(batch)["critic_loss"]
+    for _ in range(200):
+        last = agent.update(batch)["critic_loss"]
+    assert last < 0.5 * first
+
+
+def test_target_networks_start_equal_and_lag():
+    agent = _agent(0)
+    for p, t in zip(agent.actor.parameters(), agent.actor_target.parameters()):
+        assert torch.equal(p, t)
+    agent.update(_batch(0))
+    agent.update_targets(0.01)
+    p = next(agent.actor.parameters())
+    t = next(agent.actor_target.parameters())
+    assert not torch.equal(p, t)
+    assert not t.requires_grad
+
+
+def test_state_dict_round_trip():
+    a = _agent(0)
+    a.update(_batch(0))
+    b = _agent(5)
+    b.load_state_dict(a.state_dict())
+    obs = np.random.default_rng(0).standard_normal((4, 3)).astype(np.float32)
+    assert np.array_equal(a.act(obs), b.act(obs))
+    assert a.update(_batch(1)) == b.update(_batch(1))

@@ -1,0 +1,52 @@
+"""HER training end to end on FetchReach-v4: learning, checkpoints and resume."""
+
+import numpy as np
+import pytest
+
+from her_lab import runs
+from her_lab.config import her_preset
+from her_lab.train_her import load_goal_agent, train_her
+
+
+def tiny(**changes):
+    base = her_preset("FetchReach-v4").replace(epochs=3, cycles=2, episodes_per_cycle=2, workers=1,
+                                                n_batches=5, batch_size=64, test_episodes=2)
+    return base.replace(**changes)
+
+
+def test_resume_reproduces_an_uninterrupted_run(tmp_path):
+    straight = train_her("FetchReach-v4", tiny(), seed=5, run_dir=tmp_path / "a", progress=False)
+    train_her("FetchReach-v4", tiny(epochs=2), seed=5, run_dir=tmp_path / "b", progress=False)
+    resumed = train_her("FetchReach-v4", tiny(), seed=5, run_dir=tmp_path / "b", resume=True, progress=False)
+    assert [m["epoch"] for m in resumed.metrics] == [1, 2, 3]
+    for a, b in zip(straight.metrics, resumed.metrics):
+        for key in ("env_steps", "updates", "test_success", "critic_loss", "actor_loss", "mean_q"):
+            assert a[key] == pytest.approx(b[key], rel=1e-6, abs=1e-9), key
+    rows = runs.read_metrics(tmp_path / "b" / runs.METRICS)
+    assert [r["epoch"] for r in rows] == [1.0, 2.0, 3.0]
+    agent = load_goal_agent(runs.load_checkpoint(tmp_path / "b" / runs.CHECKPOINT, "FetchReach-v4"))
+    obs, goal = np.zeros((1, 10)), np.zeros((1, 3))
+    assert np.array_equal(agent.act(obs, goal), resumed.agent.act(obs, goal))
+
+
+def test_resume_refuses_a_changed_config(tmp_path):
+    train_her("FetchReach-v4", tiny(epochs=1), seed=0, run_dir=tmp_path, progress=False)
+    with pytest.raises(runs.RunDirError, match="different config"):
+        train_her("FetchReach-v4", tiny(epochs=2, k=2), seed=0, run_dir=tmp_path, resume=True, progress=False)
+
+
+def test_truncated_checkpoint_is_a_clear_error(tmp_path):
+    train_her("FetchReach-v4", tiny(epochs=1), seed=0, run_dir=tmp_path, progress=False)
+    data = (tmp_path / runs.CHECKPOINT).read_bytes()
+    (tmp_path / "cut.pt").write_bytes(data[: len(data) // 2])
+    with pytest.raises(runs.CheckpointError, match="corrupt or truncated"):
+        runs.load_checkpoint(tmp_path / "cut.pt")
+
+
+@pytest.mark.slow
+def test_fetch_reach_learns(tmp_path):
+    """The tuned preset, 2 workers: >= 0.9 deterministic success on 20 test episodes."""
+    cfg = her_preset("FetchReach-v4").replace(epochs=6, test_episodes=20)
+    result = train_her("FetchReach-v4", cfg, seed=1, run_dir=tmp_path, progress=False)
+    assert max(m["test_success"] for m in result.metrics[-2:]) >= 0.9
+    assert result.metrics[0]["test_success"] < 0.9 or result.metrics[0]["env_steps"] > 0
