@@ -1,3 +1,36 @@
-"""her_lab: DDPG and Hindsight Experience Replay, small enough to read, fast enough to use."""
+"""her_lab: DDPG and Hindsight Experience Replay, small enough to read, fast enough to use.
+
+The public surface, by step of the pseudocode (report Figures 1.1 and 1.2):
+
+* environments   ``make_env``, ``make_vector_env``
+* DDPG           ``DDPG``, ``critic_targets``, ``soft_update``, ``OrnsteinUhlenbeckNoise``, ``GaussianNoise``
+* replay         ``ReplayBuffer``, ``EpisodeBuffer``
+* hindsight      ``GoalStrategy``, ``sample_her_batch``, ``candidate_goals``, ``Normalizer``
+* training       ``DDPGConfig``, ``HERConfig``, ``train_ddpg``, ``train_her``
+* checkpoints    ``load_checkpoint``, ``evaluate_checkpoint``
+"""
+
+import os as _os
+
+_os.environ.setdefault("MUJOCO_GL", "egl")  # must be set before mujoco is imported
 
 __version__ = "0.1.0"
+
+from her_lab.buffers import EpisodeBuffer, ReplayBuffer  # noqa: E402
+from her_lab.config import DDPGConfig, HERConfig, ddpg_preset, her_preset  # noqa: E402
+from her_lab.ddpg import DDPG, actor_loss, critic_loss, critic_targets, soft_update  # noqa: E402
+from her_lab.envs import make_env, make_vector_env  # noqa: E402
+from her_lab.evaluate import evaluate_checkpoint  # noqa: E402
+from her_lab.her import GoalStrategy, candidate_goals, sample_her_batch  # noqa: E402
+from her_lab.noise import GaussianNoise, NoiseKind, OrnsteinUhlenbeckNoise  # noqa: E402
+from her_lab.normalizer import Normalizer  # noqa: E402
+from her_lab.runs import load_checkpoint  # noqa: E402
+from her_lab.train_ddpg import train_ddpg  # noqa: E402
+from her_lab.train_her import train_her  # noqa: E402
+
+__all__ = [
+    "DDPG", "DDPGConfig", "EpisodeBuffer", "GaussianNoise", "GoalStrategy", "HERConfig", "NoiseKind",
+    "Normalizer", "OrnsteinUhlenbeckNoise", "ReplayBuffer", "actor_loss", "candidate_goals", "critic_loss",
+    "critic_targets", "ddpg_preset", "evaluate_checkpoint", "her_preset", "load_checkpoint", "make_env",
+    "make_vector_env", "sample_her_batch", "soft_update", "train_ddpg", "train_her",
+]

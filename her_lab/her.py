@@ -22,8 +22,8 @@ Index conventions (episode of T steps; ag_0..ag_T are the achieved goals of s_0.
 from __future__ import annotations
 
 import enum
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 
@@ -33,7 +33,7 @@ RewardFn = Callable[[np.ndarray, np.ndarray, object], np.ndarray]
 """env.unwrapped.compute_reward(achieved_goal, desired_goal, info), batched over axis 0."""
 
 
-class GoalStrategy(str, enum.Enum):
+class GoalStrategy(enum.StrEnum):
     """The strategy S of Figure 1.2 for choosing replay goals."""
 
     FINAL = "final"

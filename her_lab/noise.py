@@ -7,7 +7,7 @@ import enum
 import numpy as np
 
 
-class NoiseKind(str, enum.Enum):
+class NoiseKind(enum.StrEnum):
     """Which random process N_t is added to the actor's action."""
 
     OU = "ou"

@@ -1,6 +1,6 @@
 import pytest
 
-from her_lab.config import (HERConfig, config_from_dict, config_to_dict, ddpg_preset, her_preset)
+from her_lab.config import HERConfig, config_from_dict, config_to_dict, ddpg_preset, her_preset
 from her_lab.noise import NoiseKind
 
 

@@ -1,0 +1,104 @@
+"""Offscreen MuJoCo camera images: choosing a GL backend, rendering a recorded step.
+
+MuJoCo picks its GL backend (MUJOCO_GL) once, when ``mujoco`` is first imported, so
+EGL -> OSMesa fallback can only happen before that: ``select_gl_backend`` probes each
+backend in a subprocess. Once mujoco is loaded a failing renderer just turns camera
+images off, with the reason in ``OffscreenCamera.status``.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+GL_BACKENDS = ("egl", "osmesa")
+# The Fetch envs' own render camera (gymnasium_robotics fetch_env.DEFAULT_CAMERA_CONFIG).
+FETCH_CAMERA = {"distance": 2.5, "azimuth": 132.0, "elevation": -14.0, "lookat": (1.3, 0.75, 0.55)}
+
+_PROBE = (
+    "import mujoco\n"
+    "m = mujoco.MjModel.from_xml_string('<mujoco><worldbody><geom size=\".1\"/></worldbody></mujoco>')\n"
+    "r = mujoco.Renderer(m, 8, 8)\n"
+    "d = mujoco.MjData(m); r.update_scene(d); r.render()\n"
+)
+
+
+def probe_gl_backend(backend: str, timeout: float = 60.0) -> bool:
+    """Whether mujoco.Renderer works with MUJOCO_GL=backend (checked in a subprocess)."""
+    env = dict(os.environ, MUJOCO_GL=backend, PYOPENGL_PLATFORM=backend)
+    try:
+        done = subprocess.run([sys.executable, "-c", _PROBE], env=env, capture_output=True, timeout=timeout)
+    except (OSError, subprocess.TimeoutExpired):
+        return False
+    return done.returncode == 0
+
+
+def select_gl_backend(probe: Callable[[str], bool] = probe_gl_backend,
+                      candidates: tuple[str, ...] = GL_BACKENDS) -> str | None:
+    """Set MUJOCO_GL to the first working backend of ``candidates`` and return it.
+
+    Leaves an explicit MUJOCO_GL (or an already imported mujoco) alone and returns
+    its value. Returns None and sets MUJOCO_GL=disable when no backend works.
+    """
+    if "MUJOCO_GL" in os.environ or "mujoco" in sys.modules:
+        return os.environ.get("MUJOCO_GL")
+    for backend in candidates:
+        if probe(backend):
+            os.environ["MUJOCO_GL"] = backend
+            if backend != candidates[0]:
+                print(f"her_lab.viewer: {candidates[0]} is unavailable, camera images use {backend}")
+            return backend
+    print(f"her_lab.viewer: no offscreen GL backend ({', '.join(candidates)}) works; "
+          "running without camera images")
+    os.environ["MUJOCO_GL"] = "disable"
+    return None
+
+
+class OffscreenCamera:
+    """mujoco.Renderer of one model with the Fetch camera; ``render`` -> (H, W, 3) uint8.
+
+    Never raises on a missing GL: ``available`` is False and ``status`` says why.
+    Use it from ONE thread (a GL context is current in one thread at a time).
+    """
+
+    def __init__(self, model: Any, width: int = 480, height: int = 480,
+                 camera: dict[str, Any] | None = None):
+        import mujoco
+
+        self.width, self.height = width, height
+        self.renderer: Any = None
+        self.status = "ok"
+        self.camera = mujoco.MjvCamera()
+        cfg = camera or FETCH_CAMERA
+        self.camera.distance, self.camera.azimuth = cfg["distance"], cfg["azimuth"]
+        self.camera.elevation = cfg["elevation"]
+        self.camera.lookat[:] = cfg["lookat"]
+        backend = os.environ.get("MUJOCO_GL", "")
+        try:
+            self.renderer = mujoco.Renderer(model, height, width)
+        except Exception as err:  # any GL failure (ImportError, FatalError, RuntimeError...)
+            self.status = (f"camera images off: MuJoCo offscreen rendering failed with MUJOCO_GL={backend!r} "
+                           f"({type(err).__name__}: {err}). Fix: install EGL or OSMesa (apt-get install "
+                           "libosmesa6) and start with MUJOCO_GL=osmesa")
+            print(f"her_lab.viewer: {self.status}")
+
+    @property
+    def available(self) -> bool:
+        return self.renderer is not None
+
+    def render(self, data: Any) -> np.ndarray | None:
+        """The camera image of ``data`` (H, W, 3) uint8, None without a renderer."""
+        if self.renderer is None:
+            return None
+        self.renderer.update_scene(data, camera=self.camera)
+        return self.renderer.render()
+
+    def close(self) -> None:
+        if self.renderer is not None:
+            self.renderer.close()
+            self.renderer = None
