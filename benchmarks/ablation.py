@@ -1,0 +1,96 @@
+"""Goal-strategy (and other) ablations at an equal budget, each a real `her-lab train` run.
+
+    python benchmarks/ablation.py FetchPush-v4 --variants future final episode random none \
+        --seeds 0 1 --epochs 10 --out assets/ablations
+
+Each variant is a set of `her-lab train` flags; runs land in OUT/ENV/VARIANT-seedS/ and the
+plot of test success against env steps (mean over seeds, min-max band) in OUT/ENV.png.
+Runs already complete are skipped, a killed one is resumed, so the script can be re-run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from her_lab.runs import CHECKPOINT, METRICS, read_metrics
+
+VARIANTS: dict[str, list[str]] = {
+    "future": ["--strategy", "future"],
+    "final": ["--strategy", "final"],
+    "episode": ["--strategy", "episode"],
+    "random": ["--strategy", "random"],
+    "none": ["--strategy", "none"],
+    "no-normalisation": ["--no-normalize"],
+    "timeouts-terminal": ["--terminal-timeouts"],
+    "no-target-clip": ["--no-target-clip"],
+}
+
+
+def run_variant(env_id: str, variant: str, seed: int, epochs: int, out: Path, extra: list[str]) -> Path:
+    run_dir = out / env_id / f"{variant}-seed{seed}"
+    done = (run_dir / METRICS).exists() and len(read_metrics(run_dir / METRICS)) >= epochs
+    if not done:
+        resume = ["--resume"] if (run_dir / CHECKPOINT).exists() else ["--force"]
+        cmd = ["her-lab", "train", env_id, *VARIANTS[variant], "--seed", str(seed), "--epochs", str(epochs),
+               "--run-dir", str(run_dir), "--no-progress", *extra, *resume]
+        print(" ".join(cmd), flush=True)
+        subprocess.run([sys.executable, "-m", "her_lab.cli", *cmd[1:]], check=True)
+    return run_dir
+
+
+def plot(env_id: str, results: dict[str, list[list[dict]]], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.4, 3.8), dpi=100)
+    for variant, seeds in results.items():
+        n = min(len(rows) for rows in seeds)
+        steps = np.array([r["env_steps"] for r in seeds[0][:n]])
+        success = np.array([[r["test_success"] for r in rows[:n]] for rows in seeds])
+        ax.plot(steps, success.mean(0), label=f"{variant} ({len(seeds)} seeds)")
+        ax.fill_between(steps, success.min(0), success.max(0), alpha=0.2)
+    ax.set_xlabel("env steps")
+    ax.set_ylabel("test success rate")
+    ax.set_title(f"DDPG + HER on {env_id}: ablation at an equal budget")
+    ax.set_ylim(-0.02, 1.02)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("env_id")
+    parser.add_argument("--variants", nargs="+", default=["future", "final", "episode", "random", "none"],
+                        choices=sorted(VARIANTS))
+    parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1])
+    parser.add_argument("--epochs", type=int, default=10)
+    parser.add_argument("--out", type=Path, default=Path("assets/ablations"))
+    parser.add_argument("--name", default=None, help="file stem of the plot and summary (default ENV_ID)")
+    parser.add_argument("extra", nargs=argparse.REMAINDER, help="more her-lab train flags, after --")
+    args = parser.parse_args(argv)
+    extra = [a for a in args.extra if a != "--"]
+    results: dict[str, list[list[dict]]] = {}
+    for variant in args.variants:
+        results[variant] = [read_metrics(run_variant(args.env_id, variant, s, args.epochs, args.out, extra) / METRICS)
+                            for s in args.seeds]
+    stem = args.name or args.env_id
+    plot(args.env_id, results, args.out / f"{stem}.png")
+    summary = {v: {"final_test_success": [rows[-1]["test_success"] for rows in seeds],
+                   "env_steps": seeds[0][-1]["env_steps"]} for v, seeds in results.items()}
+    (args.out / f"{stem}.json").write_text(json.dumps(summary, indent=2) + "\n")
+    print(json.dumps(summary, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
