@@ -77,6 +77,15 @@ def soft_update(target: nn.Module, source: nn.Module, tau: float) -> None:
         t.lerp_(s, tau)
 
 
+def _adam(params, **kwargs: float) -> torch.optim.Adam:
+    """Adam with the fused kernel (several times faster per step on CPU for small nets)."""
+    params = list(params)
+    try:
+        return torch.optim.Adam(params, fused=True, **kwargs)
+    except (RuntimeError, TypeError):  # an older torch or an unsupported device
+        return torch.optim.Adam(params, **kwargs)
+
+
 class DDPG:
     """Actor, critic, their targets and optimisers; ``update`` is one step of Figure 1.1."""
 
@@ -99,10 +108,8 @@ class DDPG:
         # Figure 1.1, line 2: targets start as exact copies.
         self.actor_target = copy.deepcopy(self.actor).requires_grad_(False)
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
-        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=actor_lr)
-        self.critic_opt = torch.optim.Adam(
-            self.critic.parameters(), lr=critic_lr, weight_decay=critic_weight_decay
-        )
+        self.actor_opt = _adam(self.actor.parameters(), lr=actor_lr)
+        self.critic_opt = _adam(self.critic.parameters(), lr=critic_lr, weight_decay=critic_weight_decay)
         self.gamma = gamma
         self.target_clip = target_clip
         self.action_l2 = action_l2

@@ -160,13 +160,19 @@ class Recording:
         if not path.is_file():
             raise RecordingError(f"recording {path} does not exist; make one with her_lab.record.record_episodes")
         try:
-            with np.load(path, allow_pickle=False) as npz:
+            npz = np.load(path, allow_pickle=False)
+        except (OSError, EOFError, ValueError) as err:
+            raise RecordingError(f"{path} is not an .npz recording ({type(err).__name__}: {err})") from err
+        if not isinstance(npz, np.lib.npyio.NpzFile):
+            raise RecordingError(f"{path} holds a single .npy array, not an .npz recording")
+        try:
+            with npz:
                 meta = _read_meta(npz, path)
                 arrays = {name: npz[name] for name in _STATE_ARRAYS + _STEP_ARRAYS if name in npz.files}
         except RecordingError:
             raise
         except (zipfile.BadZipFile, OSError, EOFError, ValueError) as err:
-            raise RecordingError(f"{path} is not a readable .npz recording ({type(err).__name__}: {err})") from err
+            raise RecordingError(f"{path} is a corrupt .npz file ({type(err).__name__}: {err})") from err
         missing = [n for n in _STATE_ARRAYS + _STEP_ARRAYS if n not in arrays]
         if missing:
             raise RecordingError(f"{path} is a truncated recording: missing arrays {missing}")
@@ -376,8 +382,10 @@ def hindsight_markers(recording: Recording, episode: int, t: int, strategy: Goal
     else:
         goals, steps = candidate_goals(ag, t, strategy, k, rng, other_episodes=recording.achieved_goal)
     next_ag = np.repeat(ag[min(t + 1, recording.horizon)][None], len(goals), axis=0)
-    rewards = np.asarray(reward_fn(next_ag, goals, None), dtype=np.float32) if len(goals) else np.zeros(0, np.float32)
-    return HindsightMarkers(strategy.value, goals, steps, rewards.reshape(-1))
+    rewards = np.zeros(0, np.float32)
+    if len(goals):
+        rewards = np.asarray(reward_fn(next_ag, goals, None), dtype=np.float32).reshape(-1) + 0.0  # no -0
+    return HindsightMarkers(strategy.value, goals, steps, rewards)
 
 
 def goal_grid(recording: Recording, n: int = 8, margin: float = 0.15) -> np.ndarray:

@@ -38,25 +38,29 @@ def probe_gl_backend(backend: str, timeout: float = 60.0) -> bool:
     return done.returncode == 0
 
 
-def select_gl_backend(probe: Callable[[str], bool] = probe_gl_backend,
+def choose_gl_backend(probe: Callable[[str], bool] = probe_gl_backend,
                       candidates: tuple[str, ...] = GL_BACKENDS) -> str | None:
-    """Set MUJOCO_GL to the first working backend of ``candidates`` and return it.
+    """The first backend of ``candidates`` that ``probe`` accepts, None if none does."""
+    return next((b for b in candidates if probe(b)), None)
+
+
+def select_gl_backend(probe: Callable[[str], bool] = probe_gl_backend) -> str | None:
+    """Set MUJOCO_GL to the first working offscreen backend (egl, osmesa) and return it.
 
     Leaves an explicit MUJOCO_GL (or an already imported mujoco) alone and returns
-    its value. Returns None and sets MUJOCO_GL=disable when no backend works.
+    its value. Sets MUJOCO_GL=disable and returns None when no backend works.
     """
     if "MUJOCO_GL" in os.environ or "mujoco" in sys.modules:
         return os.environ.get("MUJOCO_GL")
-    for backend in candidates:
-        if probe(backend):
-            os.environ["MUJOCO_GL"] = backend
-            if backend != candidates[0]:
-                print(f"her_lab.viewer: {candidates[0]} is unavailable, camera images use {backend}")
-            return backend
-    print(f"her_lab.viewer: no offscreen GL backend ({', '.join(candidates)}) works; "
-          "running without camera images")
-    os.environ["MUJOCO_GL"] = "disable"
-    return None
+    backend = choose_gl_backend(probe)
+    if backend is None:
+        print("her_lab.viewer: no offscreen GL backend (egl, osmesa) works; running without camera images")
+        os.environ["MUJOCO_GL"] = "disable"
+        return None
+    if backend != GL_BACKENDS[0]:
+        print(f"her_lab.viewer: {GL_BACKENDS[0]} is unavailable, camera images use {backend}")
+    os.environ["MUJOCO_GL"] = backend
+    return backend
 
 
 class OffscreenCamera:

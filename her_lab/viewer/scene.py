@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from her_lab.record import HindsightMarkers, Recording, WhatIf, restore_state
+from her_lab.viewer.camera import FETCH_CAMERA
 
 GRIP_RGB = np.array([40, 170, 255])
 OBJECT_RGB = np.array([255, 190, 30])
@@ -37,14 +38,25 @@ def value_colors(values: np.ndarray) -> np.ndarray:
     return (colormaps["viridis"](unit)[:, :3] * 255).astype(np.uint8)
 
 
+def set_initial_view(server: Any, distance: float = 1.8) -> None:
+    """Point the browser camera like the Fetch render camera, ``distance`` m away."""
+    az, el = np.radians(FETCH_CAMERA["azimuth"]), np.radians(FETCH_CAMERA["elevation"])
+    look = np.asarray(FETCH_CAMERA["lookat"])
+    forward = np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
+    server.scene.set_up_direction("+z")
+    server.initial_camera.position = look - distance * forward
+    server.initial_camera.look_at = look
+
+
 def _marker_meshes() -> dict[str, Any]:
-    """One small mesh per relabelling strategy, so overlapping markers stay apart."""
+    """One mesh per relabelling strategy, a bit larger than Fetch's 5 cm block so a goal
+    on the block stays visible (drawn translucent)."""
     import trimesh
 
-    return {"final": trimesh.creation.box(extents=(0.022, 0.022, 0.022)),
-            "future": trimesh.creation.icosphere(subdivisions=2, radius=0.013),
-            "episode": trimesh.creation.icosphere(subdivisions=0, radius=0.016),
-            "random": trimesh.creation.cone(radius=0.013, height=0.026)}
+    return {"final": trimesh.creation.box(extents=(0.05, 0.05, 0.05)),
+            "future": trimesh.creation.icosphere(subdivisions=2, radius=0.032),
+            "episode": trimesh.creation.icosphere(subdivisions=0, radius=0.038),
+            "random": trimesh.creation.cone(radius=0.03, height=0.06)}
 
 
 def _trail_segments(points: np.ndarray, step: int, rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -53,6 +65,14 @@ def _trail_segments(points: np.ndarray, step: int, rgb: np.ndarray) -> tuple[np.
     bright = (np.arange(len(seg)) < step)[:, None, None]
     colors = np.where(bright, rgb, rgb * DIM).astype(np.uint8)
     return seg, np.broadcast_to(colors, seg.shape).copy()
+
+
+def _hide_helper_geoms(model: Any, alpha: float = 0.2) -> None:
+    """Make the mocap target's geoms and nearly transparent geoms fully transparent, so
+    mjviser (which draws them opaque) skips them: on Fetch the mocap's box and 2 m
+    crosshair bars. Visual only: they have no contacts."""
+    on_mocap = model.body_mocapid[model.geom_bodyid] >= 0
+    model.geom_rgba[on_mocap | (model.geom_rgba[:, 3] < alpha), 3] = 0.0
 
 
 class ReplayScene:
@@ -70,6 +90,7 @@ class ReplayScene:
         self.server, self.recording = server, recording
         self.env = env if env is not None else make_env(recording.env_id)
         self.env.reset(seed=recording.seed)
+        _hide_helper_geoms(self.env.unwrapped.model)
         start = time.perf_counter()
         self.mj = ViserMujocoScene(server, self.env.unwrapped.model, num_envs=1)
         self.build_seconds = time.perf_counter() - start
@@ -87,7 +108,8 @@ class ReplayScene:
         self.goal = scene.add_icosphere("/overlays/goal", radius=r, color=GOAL_RGB, opacity=0.25,
                                         cast_shadow=False, receive_shadow=False)
         self.goal_center = scene.add_icosphere("/overlays/goal/center", radius=0.01, color=GOAL_RGB)
-        self.achieved = scene.add_icosphere("/overlays/achieved", radius=0.014, color=ACHIEVED_RGB)
+        self.achieved = scene.add_icosphere("/overlays/achieved", radius=0.03, color=ACHIEVED_RGB,
+                                            wireframe=True, subdivisions=2)
         empty = np.zeros((1, 2, 3), dtype=np.float32)
         self.grip_trail = scene.add_line_segments("/overlays/trail/grip", empty, GRIP_RGB, thickness=0.004)
         self.object_trail = scene.add_line_segments("/overlays/trail/object", empty, OBJECT_RGB,
@@ -146,7 +168,7 @@ class ReplayScene:
             self._markers[m.strategy] = self.server.scene.add_batched_meshes_simple(
                 f"/overlays/hindsight/{m.strategy}", mesh.vertices, mesh.faces,
                 batched_wxyzs=np.tile([1.0, 0, 0, 0], (n, 1)), batched_positions=pos,
-                batched_colors=colors, lod="off", cast_shadow=False, receive_shadow=False)
+                batched_colors=colors, opacity=0.55, lod="off", cast_shadow=False, receive_shadow=False)
         else:
             handle.batched_positions, handle.batched_colors = pos, colors
 
@@ -157,7 +179,7 @@ class ReplayScene:
                 anchor="bottom-left"))
         for i, label in enumerate(self._labels):
             if i < len(texts):
-                label.text, label.position, label.visible = texts[i][0], texts[i][1] + (0, 0, 0.015), True
+                label.text, label.position, label.visible = texts[i][0], texts[i][1] + (0, 0, 0.04), True
             elif label.visible:
                 label.visible = False
 
