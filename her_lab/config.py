@@ -57,8 +57,8 @@ class DDPGConfig:
     """Run deterministic evaluation episodes every this many steps."""
     eval_episodes: int = 10
     """Deterministic episodes per evaluation."""
-    torch_threads: int = 2
-    """torch.set_num_threads for the learner."""
+    torch_threads: int = 1
+    """torch.set_num_threads for the learner (small nets gain nothing from a second thread)."""
 
     def replace(self, **changes: Any) -> "DDPGConfig":
         return dataclasses.replace(self, **changes)

@@ -112,12 +112,19 @@ def train_her(
             start_epoch = int(ckpt["progress"]["epoch"])
             env_steps = int(ckpt["progress"]["env_steps"])
             wall_offset = float(ckpt["progress"]["wall_time"])
-            state = torch.load(run_dir / runs.RESUME_STATE, map_location="cpu", weights_only=False)
-            if int(state["epoch"]) != start_epoch:
-                raise runs.CheckpointError("resume_state.pt does not match checkpoint.pt; cannot resume")
-            buffer.load_state_dict(state["buffer"])
-            rng.bit_generator.state = state["rng"]
-            torch.set_rng_state(state["torch_rng"])
+            state_path = run_dir / runs.RESUME_STATE
+            if state_path.exists():
+                state = torch.load(state_path, map_location="cpu", weights_only=False)
+                if int(state["epoch"]) != start_epoch:
+                    raise runs.CheckpointError("resume_state.pt does not match checkpoint.pt; cannot resume")
+                buffer.load_state_dict(state["buffer"])
+                rng.bit_generator.state = state["rng"]
+                torch.set_rng_state(state["torch_rng"])
+            else:  # e.g. a shipped checkpoint.pt copied into a fresh run directory
+                print(f"note: no {runs.RESUME_STATE} in {run_dir}: resuming weights, normalisers and "
+                      "metrics with an empty replay buffer (the run will not match an uninterrupted one)",
+                      file=sys.stderr)
+                rng = np.random.default_rng([seed, start_epoch])
             runs.write_metrics(metrics, run_dir / runs.METRICS)  # drops any row past the checkpoint
         runs.write_config({"algo": "her", "env_id": env_id, "seed": seed, "command": command,
                            "config": config_to_dict(cfg)}, run_dir / runs.CONFIG)

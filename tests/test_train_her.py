@@ -50,3 +50,12 @@ def test_fetch_reach_learns(tmp_path):
     result = train_her("FetchReach-v4", cfg, seed=1, run_dir=tmp_path, progress=False)
     assert max(m["test_success"] for m in result.metrics[-2:]) >= 0.9
     assert result.metrics[0]["test_success"] < 0.9 or result.metrics[0]["env_steps"] > 0
+
+
+def test_resume_from_checkpoint_alone(tmp_path):
+    """A checkpoint without its replay buffer (as shipped in assets/) can still be continued."""
+    train_her("FetchReach-v4", tiny(epochs=1), seed=2, run_dir=tmp_path, progress=False)
+    (tmp_path / runs.RESUME_STATE).unlink()
+    resumed = train_her("FetchReach-v4", tiny(epochs=2), seed=2, run_dir=tmp_path, resume=True, progress=False)
+    assert [m["epoch"] for m in resumed.metrics] == [1, 2]
+    assert resumed.metrics[1]["env_steps"] == 2 * resumed.metrics[0]["env_steps"]
