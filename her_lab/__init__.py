@@ -6,7 +6,8 @@ The public surface, by step of the pseudocode (report Figures 1.1 and 1.2):
 * DDPG           ``DDPG``, ``critic_targets``, ``soft_update``, ``OrnsteinUhlenbeckNoise``, ``GaussianNoise``
 * replay         ``ReplayBuffer``, ``EpisodeBuffer``
 * hindsight      ``GoalStrategy``, ``sample_her_batch``, ``candidate_goals``, ``Normalizer``
-* training       ``DDPGConfig``, ``HERConfig``, ``train_ddpg``, ``train_her``
+* training       ``DDPGConfig``, ``HERConfig``; the loops are ``her_lab.train_ddpg.train_ddpg``
+                 and ``her_lab.train_her.train_her``
 * checkpoints    ``load_checkpoint``, ``evaluate_checkpoint``
 """
 
@@ -25,12 +26,10 @@ from her_lab.her import GoalStrategy, candidate_goals, sample_her_batch  # noqa:
 from her_lab.noise import GaussianNoise, NoiseKind, OrnsteinUhlenbeckNoise  # noqa: E402
 from her_lab.normalizer import Normalizer  # noqa: E402
 from her_lab.runs import load_checkpoint  # noqa: E402
-from her_lab.train_ddpg import train_ddpg  # noqa: E402
-from her_lab.train_her import train_her  # noqa: E402
 
 __all__ = [
     "DDPG", "DDPGConfig", "EpisodeBuffer", "GaussianNoise", "GoalStrategy", "HERConfig", "NoiseKind",
     "Normalizer", "OrnsteinUhlenbeckNoise", "ReplayBuffer", "actor_loss", "candidate_goals", "critic_loss",
     "critic_targets", "ddpg_preset", "evaluate_checkpoint", "her_preset", "load_checkpoint", "make_env",
-    "make_vector_env", "sample_her_batch", "soft_update", "train_ddpg", "train_her",
+    "make_vector_env", "sample_her_batch", "soft_update",
 ]

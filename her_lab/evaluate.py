@@ -23,7 +23,9 @@ def evaluate_checkpoint(path: Path, episodes: int = 10, seed: int = 0, workers: 
     from her_lab.train_her import load_goal_agent
 
     agent = load_goal_agent(ckpt)
-    horizon = env_dims(make_env(ckpt["env_id"]))["horizon"]
+    probe = make_env(ckpt["env_id"])
+    horizon = env_dims(probe)["horizon"]
+    probe.close()
     envs = make_vector_env(ckpt["env_id"], min(workers, episodes), seed)
     try:
         result = evaluate_goal_policy(envs, lambda o, g: agent.act(o, g), horizon, episodes, seed)

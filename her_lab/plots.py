@@ -1,4 +1,9 @@
-"""Learning curves as pictures (matplotlib, headless)."""
+"""Learning curves as pictures.
+
+Figures are built with matplotlib's object API (``Figure``, no pyplot), so saving a
+curve from a training run never changes the backend a notebook is using; in Jupyter the
+returned Figure displays itself.
+"""
 
 from __future__ import annotations
 
@@ -6,20 +11,22 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
 
 
-def plot_learning_curve(rows: Sequence[dict[str, Any]], path: Path | None, *, x: str, y: str,
+def _is_number(value: Any) -> bool:
+    return value is not None and value == value  # NaN != NaN
+
+
+def plot_learning_curve(rows: Sequence[dict[str, Any]], path: Path | None = None, *, x: str, y: str,
                         title: str, ylabel: str, threshold: float | None = None,
-                        threshold_label: str = "") -> plt.Figure:
+                        threshold_label: str = "", ax: Axes | None = None, dpi: int = 100) -> Figure:
     """One curve of ``y`` against ``x`` from metrics rows; saved to ``path`` when given."""
-    xs = [r[x] for r in rows if r.get(y) == r.get(y) and r.get(y) is not None]
-    ys = [r[y] for r in rows if r.get(y) == r.get(y) and r.get(y) is not None]
-    fig, ax = plt.subplots(figsize=(6, 3.6), dpi=100)
-    ax.plot(xs, ys, marker="o", markersize=3)
+    points = [(r[x], r[y]) for r in rows if _is_number(r.get(y))]
+    fig = ax.figure if ax is not None else Figure(figsize=(6, 3.6), dpi=dpi)
+    ax = ax if ax is not None else fig.add_subplot()
+    ax.plot([p[0] for p in points], [p[1] for p in points], marker="o", markersize=3)
     if threshold is not None:
         ax.axhline(threshold, color="grey", linestyle="--", linewidth=1, label=threshold_label)
         ax.legend(loc="lower right")
@@ -30,14 +37,14 @@ def plot_learning_curve(rows: Sequence[dict[str, Any]], path: Path | None, *, x:
     fig.tight_layout()
     if path is not None:
         fig.savefig(path)
-        plt.close(fig)
     return fig
 
 
-def plot_curves(curves: dict[str, tuple[Sequence[float], Sequence[float]]], path: Path | None, *,
-                xlabel: str, ylabel: str, title: str) -> plt.Figure:
+def plot_curves(curves: dict[str, tuple[Sequence[float], Sequence[float]]], path: Path | None = None, *,
+                xlabel: str, ylabel: str, title: str, dpi: int = 100) -> Figure:
     """Several labelled curves on one axis (ablations)."""
-    fig, ax = plt.subplots(figsize=(6.4, 3.8), dpi=100)
+    fig = Figure(figsize=(6.4, 3.8), dpi=dpi)
+    ax = fig.add_subplot()
     for label, (xs, ys) in curves.items():
         ax.plot(xs, ys, label=label)
     ax.set_xlabel(xlabel)
@@ -48,5 +55,4 @@ def plot_curves(curves: dict[str, tuple[Sequence[float], Sequence[float]]], path
     fig.tight_layout()
     if path is not None:
         fig.savefig(path)
-        plt.close(fig)
     return fig

@@ -1,0 +1,145 @@
+"""The course notebooks: their exercise checks, their committed outputs, and nbval runs.
+
+``pytest --nbval-lax notebooks/`` is what runs the notebooks; the slow tests here run it
+(one notebook each, with HER_LAB_BUDGET=ci) so that ``make test`` covers them too.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from her_lab import course
+
+ROOT = Path(__file__).resolve().parent.parent
+NOTEBOOKS = sorted((ROOT / "notebooks").glob("[0-9][0-9]_*.ipynb"))
+
+
+# ----------------------------------------------------------------------------- check functions
+@torch.no_grad()
+def _soft_update_ok(target, source, tau):
+    for t, s in zip(target.parameters(), source.parameters()):
+        t.copy_(tau * s + (1 - tau) * t)
+
+
+@torch.no_grad()
+def _soft_update_swapped(target, source, tau):
+    for t, s in zip(target.parameters(), source.parameters()):
+        t.copy_((1 - tau) * s + tau * t)
+
+
+def _soft_update_not_in_place(target, source, tau):
+    for t, s in zip(target.parameters(), source.parameters()):
+        t = tau * s + (1 - tau) * t  # noqa: F841 (the bug under test)
+
+
+def _not_written(*args):
+    raise NotImplementedError("write me")
+
+
+def _future_including_t(t, horizon, rng):
+    return rng.integers(t, horizon + 1)
+
+
+def _future_without_final(t, horizon, rng):
+    return np.minimum(rng.integers(t + 1, horizon + 1), horizon - 1)
+
+
+def _episode_strategy(t, horizon, rng):
+    return rng.integers(0, horizon + 1, size=len(t))
+
+
+CASES = [
+    (course.check_soft_update, _soft_update_ok, True),
+    (course.check_soft_update, _soft_update_swapped, False),
+    (course.check_soft_update, _soft_update_not_in_place, False),
+    (course.check_soft_update, _not_written, False),
+    (course.check_critic_targets, lambda r, q, g, d: r + g * (1 - d) * q, True),
+    (course.check_critic_targets, lambda r, q, g, d: (r + g * (1 - d) * q).numpy(), True),
+    (course.check_critic_targets, lambda r, q, g, d: r + g * q, False),
+    (course.check_critic_targets, lambda r, q, g, d: r + g * d * q, False),
+    (course.check_future_strategy, lambda t, horizon, rng: rng.integers(t + 1, horizon + 1), True),
+    (course.check_future_strategy,
+     lambda t, horizon, rng: t + 1 + (rng.random(len(t)) * (horizon - t)).astype(int), True),
+    (course.check_future_strategy, _future_including_t, False),
+    (course.check_future_strategy, _future_without_final, False),
+    (course.check_future_strategy, _episode_strategy, False),
+    (course.check_future_strategy, lambda t, horizon, rng: np.full(len(t), horizon), False),
+    (course.check_reward_function, lambda a, g: -(np.linalg.norm(a - g, axis=-1) > 0.05).astype(np.float32), True),
+    (course.check_reward_function, lambda a, g: -(np.linalg.norm(a - g, axis=-1) <= 0.05).astype(float), False),
+    (course.check_reward_function, lambda a, g: -(np.linalg.norm(a - g, axis=-1) > 0.1).astype(float), False),
+    (course.check_reward_function, lambda a, g: -float(np.linalg.norm(a - g) > 0.05), False),
+    (course.check_normalize,
+     lambda x, seen, eps, clip: np.clip((x - seen.mean(0)) / np.maximum(seen.std(0), eps), -clip, clip), True),
+    (course.check_normalize, lambda x, seen, eps, clip: (x - seen.mean(0)) / np.maximum(seen.std(0), eps), False),
+    (course.check_normalize,
+     lambda x, seen, eps, clip: np.clip((x - seen.mean(0)) / np.maximum(seen.std(0, ddof=1), eps), -clip, clip),
+     False),
+]
+
+
+@pytest.mark.parametrize("check, answer, correct", CASES)
+def test_checks_accept_right_and_reject_wrong_answers(check, answer, correct, capsys):
+    with np.errstate(all="ignore"):
+        check(answer)
+    out = capsys.readouterr().out.strip()
+    assert out.startswith("PASS: " if correct else "FAIL: "), out
+    assert "\n" not in out, "a check prints exactly one line"
+    if not correct:
+        with np.errstate(all="ignore"), pytest.raises(AssertionError):
+            check(answer, raise_on_fail=True)
+
+
+def test_normalize_without_eps_is_caught(capsys):
+    with np.errstate(all="ignore"):
+        course.check_normalize(lambda x, seen, eps, clip: np.clip((x - seen.mean(0)) / seen.std(0), -clip, clip))
+    assert capsys.readouterr().out.startswith("FAIL: ")
+
+
+def test_find_asset_falls_back_to_the_checkout(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    missing = course.find_asset("assets/checkpoints/no-such-agent.pt")
+    assert not missing.exists() and missing.is_relative_to(course.PACKAGE_ROOT)
+    assert course.find_asset("her_lab/ddpg.py").exists()
+
+
+# ----------------------------------------------------------------------------- committed notebooks
+def test_there_are_notebooks():
+    assert [p.name[:2] for p in NOTEBOOKS][:3] == ["01", "02", "03"]
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name)
+def test_notebook_is_committed_small_with_outputs(path):
+    assert path.stat().st_size < 1_000_000, f"{path.name} is over 1 MB: lower dpi or fewer frames"
+    nb = json.loads(path.read_text())
+    code = [c for c in nb["cells"] if c["cell_type"] == "code"]
+    for cell in code:
+        source = "".join(cell["source"])
+        assert not any(o["output_type"] == "error" for o in cell["outputs"]), f"committed error in: {source[:80]}"
+        assert not any("application/vnd.jupyter.widget-view+json" in o.get("data", {}) for o in cell["outputs"]), \
+            "no HTML widgets in the committed notebooks"
+        if "# NBVAL_CHECK_OUTPUT" in source:
+            assert cell["outputs"], f"a checked cell has no committed output: {source[:80]}"
+    assert any("# NBVAL_CHECK_OUTPUT" in "".join(c["source"]) for c in code)
+    assert any("<details><summary>Solution</summary>" in "".join(c["source"])
+               for c in nb["cells"] if c["cell_type"] == "markdown")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name)
+def test_notebook_runs_under_nbval(path):
+    pytest.importorskip("nbval")
+    env = {**os.environ, "HER_LAB_BUDGET": "ci", "MUJOCO_GL": "egl"}
+    proc = subprocess.run(
+        [sys.executable, "-m", "pytest", "-q", "--nbval-lax", "--nbval-current-env", "-p", "no:cacheprovider",
+         str(path)],
+        cwd=ROOT, env=env, capture_output=True, text=True, timeout=900,
+    )
+    assert proc.returncode == 0, proc.stdout[-6000:] + proc.stderr[-2000:]
