@@ -1,4 +1,4 @@
-"""The ``her-lab`` command: train, eval (and view), thin over the library."""
+"""The ``her-lab`` command: train, eval, record and view, thin over the library."""
 
 from __future__ import annotations
 
@@ -63,6 +63,23 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--seed", type=int, default=0)
     ev.add_argument("--json", action="store_true", help="print one JSON object")
     ev.add_argument("--workers", type=_positive, default=2)
+
+    rec = sub.add_parser("record", help="record replayable Fetch episodes (for the viewer and notebooks)")
+    rec.add_argument("policy", help="a checkpoint path, 'random' or 'zero'")
+    rec.add_argument("--env", dest="env_id", default=None, help="env id (needed for random/zero)")
+    rec.add_argument("--episodes", type=_positive, default=5)
+    rec.add_argument("--seed", type=int, default=0)
+    rec.add_argument("--out", type=Path, required=True, help="the .npz file to write")
+
+    view = sub.add_parser("view", help="replay episodes in the browser (viser 3D view)")
+    view.add_argument("source", help="a checkpoint (episodes are recorded first) or a recording .npz")
+    view.add_argument("--episodes", type=_positive, default=5, help="episodes to record from a checkpoint")
+    view.add_argument("--seed", type=int, default=0)
+    view.add_argument("--port", type=int, default=8080, help="the next free port is taken if busy")
+    view.add_argument("--host", default="127.0.0.1")
+    view.add_argument("--export-html", type=Path, default=None, help="write a self-contained HTML replay and exit")
+    view.add_argument("--export-video", type=Path, default=None, help="write a .gif/.mp4 of camera frames and exit")
+    view.add_argument("--episode", type=int, default=0, help="the episode the exports show")
     return parser
 
 
@@ -153,16 +170,64 @@ def cmd_eval(args: argparse.Namespace) -> int:
     return 0
 
 
+def _recording_and_agent(source: str, episodes: int, seed: int):
+    """A Recording and, for a checkpoint, its agent (for the Q landscape and what-if)."""
+    from her_lab.envs import is_goal_env_id
+    from her_lab.record import Recording, record_episodes
+    from her_lab.runs import load_checkpoint
+    from her_lab.train_her import load_goal_agent
+
+    path = Path(source)
+    if path.suffix == ".npz":
+        return Recording.load(path), None
+    ckpt = load_checkpoint(path)
+    if not is_goal_env_id(ckpt["env_id"]):
+        raise UsageError(f"{path} is a {ckpt['env_id']} agent; the viewer replays Fetch (goal env) agents only")
+    agent = load_goal_agent(ckpt)
+    return record_episodes(agent, ckpt["env_id"], episodes, seed), agent
+
+
+def cmd_record(args: argparse.Namespace) -> int:
+    from her_lab.record import record_episodes
+
+    if args.policy in ("random", "zero"):
+        if args.env_id is None:
+            raise UsageError(f"--env is needed with the {args.policy!r} policy")
+        rec = record_episodes(args.policy, args.env_id, args.episodes, args.seed)
+    else:
+        rec, _ = _recording_and_agent(args.policy, args.episodes, args.seed)
+    out = rec.save(args.out)
+    print(f"recorded {rec.n_episodes} episodes of {rec.env_id} (success {rec.final_success.mean():.2f}) to {out}")
+    return 0
+
+
+def cmd_view(args: argparse.Namespace) -> int:
+    rec, agent = _recording_and_agent(args.source, args.episodes, args.seed)
+    from her_lab.viewer import ReplayViewer, export_html, export_video
+
+    if args.export_html or args.export_video:
+        if args.export_html:
+            print(f"wrote {export_html(rec, args.export_html, episode=args.episode)}")
+        if args.export_video:
+            print(f"wrote {export_video(rec, args.export_video, episode=args.episode)}")
+        return 0
+    viewer = ReplayViewer(rec, agent=agent, port=args.port, host=args.host).start()
+    print(f"her_lab viewer: {viewer.url}  ({rec.n_episodes} episodes of {rec.env_id}; Ctrl+C to stop)", flush=True)
+    viewer.serve_forever()
+    return 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     os.environ.setdefault("MUJOCO_GL", "egl")
     from her_lab.envs import EnvError
+    from her_lab.record import RecordingError
     from her_lab.runs import CheckpointError, RunDirError
 
     args = build_parser().parse_args(argv)
-    handlers = {"train": cmd_train, "eval": cmd_eval}
+    handlers = {"train": cmd_train, "eval": cmd_eval, "record": cmd_record, "view": cmd_view}
     try:
         return handlers[args.command](args)
-    except (UsageError, EnvError, CheckpointError, RunDirError) as err:
+    except (UsageError, EnvError, CheckpointError, RunDirError, RecordingError) as err:
         print(f"her-lab {args.command}: error: {err}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:

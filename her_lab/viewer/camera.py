@@ -24,7 +24,7 @@ _PROBE = (
     "import mujoco\n"
     "m = mujoco.MjModel.from_xml_string('<mujoco><worldbody><geom size=\".1\"/></worldbody></mujoco>')\n"
     "r = mujoco.Renderer(m, 8, 8)\n"
-    "d = mujoco.MjData(m); r.update_scene(d); r.render()\n"
+    "d = mujoco.MjData(m); r.update_scene(d); r.render(); r.close()\n"
 )
 
 
@@ -44,14 +44,18 @@ def choose_gl_backend(probe: Callable[[str], bool] = probe_gl_backend,
     return next((b for b in candidates if probe(b)), None)
 
 
-def select_gl_backend(probe: Callable[[str], bool] = probe_gl_backend) -> str | None:
-    """Set MUJOCO_GL to the first working offscreen backend (egl, osmesa) and return it.
+def select_gl_backend(probe: Callable[[str], bool] = probe_gl_backend, mujoco_loaded: bool | None = None) -> str | None:
+    """Before mujoco is imported, check that MUJOCO_GL=egl (her_lab's default) works and
+    fall back to osmesa, else to no GL; sets MUJOCO_GL and returns the backend (None: none).
 
-    Leaves an explicit MUJOCO_GL (or an already imported mujoco) alone and returns
-    its value. Sets MUJOCO_GL=disable and returns None when no backend works.
+    Leaves any other explicit MUJOCO_GL alone, checks once per process tree, and does
+    nothing once mujoco is loaded (its backend is fixed then).
     """
-    if "MUJOCO_GL" in os.environ or "mujoco" in sys.modules:
-        return os.environ.get("MUJOCO_GL")
+    current = os.environ.get("MUJOCO_GL", "").lower()
+    loaded = "mujoco" in sys.modules if mujoco_loaded is None else mujoco_loaded
+    if loaded or os.environ.get("HER_LAB_GL_CHECKED") or current not in ("", GL_BACKENDS[0]):
+        return current or None
+    os.environ["HER_LAB_GL_CHECKED"] = "1"
     backend = choose_gl_backend(probe)
     if backend is None:
         print("her_lab.viewer: no offscreen GL backend (egl, osmesa) works; running without camera images")

@@ -1,0 +1,330 @@
+"""ReplayViewer: a viser server that replays a Recording in the browser.
+
+Panel: episode selector, play/pause, speed, step slider, the MuJoCo camera image and
+an episode plot (Q, distance, reward, cursor at the step); HER tab: hindsight goals
+per strategy (k selectable), Q landscape and the what-if goal. The viewer holds no RL
+logic: hindsight markers come from her_lab.record, Q and rollouts from callbacks.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from concurrent.futures import ThreadPoolExecutor
+from typing import Any
+
+import numpy as np
+
+from her_lab.record import (
+    AgentCallbacks,
+    GoalAgentLike,
+    Recording,
+    WhatIf,
+    agent_callbacks,
+    goal_grid,
+    hindsight_markers,
+    restore_state,
+)
+from her_lab.viewer.camera import OffscreenCamera
+from her_lab.viewer.plot import EpisodePlot
+
+STRATEGIES = ("final", "future", "episode", "random")
+SPEEDS = {"0.25x": 0.25, "0.5x": 0.5, "1x": 1.0, "2x": 2.0, "4x": 4.0}
+CAMERA_MIN_INTERVAL = 0.15  # seconds between camera frames: keeps playback cheap
+
+
+class ReplayViewer:
+    """Serve ``recording`` at http://host:port (the next free port if it is busy; 0 =
+    any free port). ``agent`` (or ``callbacks``) enables the Q landscape and what-if
+    goal. ``camera=False`` or a missing GL backend runs without camera images."""
+
+    def __init__(self, recording: Recording, agent: GoalAgentLike | None = None, port: int = 8080,
+                 host: str = "127.0.0.1", callbacks: AgentCallbacks | None = None, camera: bool = True,
+                 camera_size: int = 480):
+        recording.check()
+        self.recording, self.host, self.requested_port = recording, host, port
+        self.callbacks = callbacks or (agent_callbacks(agent, recording) if agent is not None else AgentCallbacks())
+        self.camera_enabled, self.camera_size = camera, min(int(camera_size), 480)
+        self.episode, self.step = 0, 0
+        self.playing, self.speed, self.loop = False, 1.0, True
+        self.k, self.strategies, self.show_labels, self.marker_seed = 4, set(STRATEGIES), True, 0
+        self.q_landscape_on, self.what_if_result, self.syncing_gui = False, None, False
+        self.server: Any = None
+        self.scene: Any = None
+        self.camera_status = "not started"
+        self.timings: dict[str, float] = {}
+        self._lock = threading.RLock()
+        self._stop = threading.Event()
+        self._plots: dict[int, EpisodePlot] = {}
+        self._cam_pool: ThreadPoolExecutor | None = None
+        self._cam_state: dict[str, Any] = {"pending": False, "last": 0.0, "target": (0, 0)}
+        self._grid = goal_grid(recording)
+
+    # ------------------------------------------------------------------ lifecycle
+    @property
+    def port(self) -> int:
+        return self.server.get_port() if self.server is not None else self.requested_port
+
+    @property
+    def url(self) -> str:
+        return f"http://{self.host}:{self.port}"
+
+    def start(self) -> "ReplayViewer":
+        """Open the server, build the scene and GUI, show step 0; returns self."""
+        import viser
+
+        from her_lab.viewer.scene import ReplayScene, set_initial_view
+
+        if self.server is not None:
+            return self
+        self.server = viser.ViserServer(host=self.host, port=self.requested_port, verbose=False)
+        if self.requested_port not in (0, self.port):
+            print(f"her_lab viewer: port {self.requested_port} is busy, using {self.port} instead")
+        self.scene = ReplayScene(self.server, self.recording)
+        self.timings["scene_build_s"] = self.scene.build_seconds
+        self._reward_fn = self.scene.env.unwrapped.compute_reward
+        self._init_camera()
+        set_initial_view(self.server)
+        self._build_gui()
+        self.set_step(0)
+        threading.Thread(target=self._play_loop, name="her_lab-replay", daemon=True).start()
+        print(f"her_lab viewer: {self.url}")
+        return self
+
+    def close(self) -> None:
+        """Stop playback, the camera thread and the server."""
+        self._stop.set()
+        if self._cam_pool is not None:
+            self._cam_pool.submit(self._close_camera).result(timeout=10)
+            self._cam_pool.shutdown(wait=True)
+            self._cam_pool = None
+        if self.server is not None:
+            self.server.stop()
+            self.scene.close()
+            self.server = None
+
+    def serve_forever(self) -> None:
+        """start(), then block until Ctrl+C."""
+        self.start()
+        try:
+            while not self._stop.wait(1.0):
+                pass
+        except KeyboardInterrupt:
+            pass
+        finally:
+            self.close()
+
+    def __enter__(self) -> "ReplayViewer":
+        return self.start()
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # ------------------------------------------------------------------ public controls
+    def _require_started(self) -> None:
+        if self.scene is None or self.server is None:
+            raise RuntimeError("the viewer is not running: call start() first (or it was closed)")
+
+    def set_step(self, step: int) -> None:
+        """Show step ``step`` (clipped to [0, T]) of the current episode."""
+        self._require_started()
+        with self._lock:
+            t0 = time.perf_counter()
+            self.step = int(np.clip(step, 0, self.recording.horizon))
+            self.scene.show(self.episode, self.step)
+            self._update_markers()
+            self._update_q_landscape()
+            self._update_panel()
+            self.timings["step_update_s"] = time.perf_counter() - t0
+        self._request_camera()
+
+    def set_episode(self, episode: int) -> None:
+        """Switch to ``episode`` at step 0 (clears the what-if trajectory)."""
+        self._require_started()
+        with self._lock:
+            self.episode = self.recording.episode(episode)
+            self.what_if_result = None
+            self.scene.set_what_if(None)
+            self._gui["episode"].value = self._episode_labels[self.episode]
+            self._place_what_if_gizmo()
+            self.set_step(0)
+
+    def play(self) -> None:
+        self.playing = True
+        self._gui["play"].label = "Pause"
+
+    def pause(self) -> None:
+        self.playing = False
+        self._gui["play"].label = "Play"
+
+    def configure_hindsight(self, strategies: set[str] | None = None, k: int | None = None,
+                            labels: bool | None = None) -> None:
+        """Which strategies' hindsight goals to draw, how many (k) and whether labelled;
+        keeps the GUI in sync and redraws."""
+        with self._lock:
+            if strategies is not None:
+                unknown = set(strategies) - set(STRATEGIES)
+                if unknown:
+                    raise ValueError(f"unknown strategies {sorted(unknown)}; choose from {STRATEGIES}")
+                self.strategies = set(strategies)
+            self.k = self.k if k is None else int(np.clip(k, 1, 16))
+            self.show_labels = self.show_labels if labels is None else bool(labels)
+            self.syncing_gui = True  # the GUI callbacks ignore our own writes
+            try:
+                for name in STRATEGIES:
+                    self._gui[f"strategy_{name}"].value = name in self.strategies
+                self._gui["k"].value, self._gui["labels"].value = self.k, self.show_labels
+            finally:
+                self.syncing_gui = False
+            self.set_step(self.step)
+
+    def show_q_landscape(self, on: bool) -> None:
+        """Toggle the Q landscape (needs an agent); keeps the GUI in sync."""
+        if on and self.callbacks.q_landscape is None:
+            raise RuntimeError("the Q landscape needs an agent: ReplayViewer(recording, agent=...)")
+        with self._lock:
+            self.q_landscape_on = bool(on)
+            self._gui["q_on"].value = self.q_landscape_on
+            self.set_step(self.step)
+
+    def _place_what_if_gizmo(self) -> None:
+        gizmo = self._gui.get("gizmo")
+        if gizmo is not None:
+            gizmo.position = self.recording.desired_goal[self.episode, 0]
+
+    def marker_rng(self, strategy: str) -> np.random.Generator:
+        """The generator the markers of ``strategy`` at the current step are drawn with."""
+        return np.random.default_rng([self.marker_seed, self.episode, self.step, STRATEGIES.index(strategy)])
+
+    def run_what_if(self, goal: np.ndarray) -> WhatIf:
+        """Run the what-if callback from the current step toward ``goal`` (3,) and draw it."""
+        if self.callbacks.what_if is None:
+            raise RuntimeError("what-if needs an agent: ReplayViewer(recording, agent=...)")
+        result = self.callbacks.what_if(self.episode, self.step, np.asarray(goal, dtype=np.float64))
+        with self._lock:
+            self.what_if_result = result
+            self.scene.set_what_if(result)
+            self._gui["what_if_text"].content = (
+                f"what-if from step {self.step}: **{'success' if result.success else 'failure'}** "
+                f"after {len(result.rewards)} steps, final |ag-g| = "
+                f"{np.linalg.norm(result.achieved_goal[-1] - result.goal):.3f}")
+        return result
+
+    # ------------------------------------------------------------------ per-step drawing
+    def _update_markers(self) -> None:
+        markers = [hindsight_markers(self.recording, self.episode, self.step, s, self.k, self.marker_rng(s),
+                                     self._reward_fn) for s in STRATEGIES if s in self.strategies]
+        self.scene.set_markers(markers, labels=self.show_labels)
+
+    def _update_q_landscape(self) -> None:
+        if not (self.q_landscape_on and self.callbacks.q_landscape):
+            self.scene.set_q_landscape(None)
+            return
+        q = self.callbacks.q_landscape(self.recording.obs[self.episode, self.step], self._grid)
+        self.scene.set_q_landscape(self._grid, q)
+        self._gui["q_text"].content = f"Q(s, mu(s,g), g) over {len(q)} goals: min {q.min():.2f}, max {q.max():.2f}"
+
+    def _update_panel(self) -> None:
+        rec, e, s = self.recording, self.episode, self.step
+        t = min(s, rec.horizon - 1)
+        self._gui["step"].value = s
+        self._gui["info"].content = (
+            f"step **{s}/{rec.horizon}** · r_{t} = {rec.rewards[e, t]:+.0f} · Q = {rec.q_values[e, t]:.2f} · "
+            f"|ag-g| = {rec.distance_to_goal(e)[s]:.3f} · success {bool(rec.success[e, t])}")
+        self._gui["plot"].image = self._plot(e).frame(s)
+
+    def _plot(self, e: int) -> EpisodePlot:
+        if e not in self._plots:
+            rec = self.recording
+            self._plots[e] = EpisodePlot(rec.q_values[e], rec.distance_to_goal(e), rec.rewards[e],
+                                         rec.distance_threshold)
+        return self._plots[e]
+
+    # ------------------------------------------------------------------ camera thread
+    def _init_camera(self) -> None:
+        if not self.camera_enabled:
+            self.camera_status = "camera images off (camera=False)"
+            return
+        self._cam_pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="her_lab-camera")
+        self.camera_status = self._cam_pool.submit(self._open_camera).result()
+
+    def _open_camera(self) -> str:
+        """Runs in the camera thread, which owns the GL context."""
+        from her_lab.envs import make_env
+
+        env = make_env(self.recording.env_id)
+        env.reset(seed=self.recording.seed)
+        cam = OffscreenCamera(env.unwrapped.model, self.camera_size, self.camera_size)
+        self._cam_state.update(env=env, cam=cam)
+        return cam.status
+
+    def _close_camera(self) -> None:
+        if "cam" in self._cam_state:
+            self._cam_state["cam"].close()
+            self._cam_state["env"].close()
+
+    @property
+    def camera_available(self) -> bool:
+        return "cam" in self._cam_state and self._cam_state["cam"].available
+
+    def render_camera(self, episode: int | None = None, step: int | None = None) -> np.ndarray | None:
+        """The camera image (H, W, 3) of a step (default: the current one), None without GL."""
+        if self._cam_pool is None or not self.camera_available:
+            return None
+        e = self.episode if episode is None else episode
+        s = self.step if step is None else step
+        return self._cam_pool.submit(self._render_frame, e, s).result()
+
+    def _render_frame(self, e: int, s: int) -> np.ndarray | None:
+        t0 = time.perf_counter()
+        env = self._cam_state["env"]
+        restore_state(env, self.recording, e, s)
+        img = self._cam_state["cam"].render(env.unwrapped.data)
+        self.timings["camera_frame_s"] = time.perf_counter() - t0
+        return img
+
+    def _request_camera(self) -> None:
+        """Ask for the current step's image; requests made while one waits are merged."""
+        if self._cam_pool is None or not self.camera_available:
+            return
+        state = self._cam_state
+        state["target"] = (self.episode, self.step)
+        if not state["pending"]:
+            state["pending"] = True
+            self._cam_pool.submit(self._camera_job)
+
+    def _camera_job(self) -> None:
+        state = self._cam_state
+        wait = state["last"] + CAMERA_MIN_INTERVAL - time.perf_counter()
+        if wait > 0:
+            time.sleep(wait)
+        state["pending"] = False
+        img = self._render_frame(*state["target"])
+        state["last"] = time.perf_counter()
+        if img is not None and self.server is not None:
+            self._gui["camera"].image = img
+
+    # ------------------------------------------------------------------ playback
+    def _play_loop(self) -> None:
+        while not self._stop.wait(self.recording.dt / self.speed):
+            if not self.playing or self.server is None:
+                continue
+            nxt = self.step + 1
+            if nxt > self.recording.horizon:
+                if not self.loop:
+                    self.pause()
+                    continue
+                nxt = 0
+            try:
+                self.set_step(nxt)
+            except Exception as err:  # keep the thread alive; say what went wrong
+                print(f"her_lab viewer: playback stopped: {type(err).__name__}: {err}")
+                self.playing = False
+
+    # ------------------------------------------------------------------ GUI
+    def _build_gui(self) -> None:
+        from her_lab.viewer import gui
+
+        self._episode_labels = [f"{e}: {'success' if s else 'failure'}"
+                                for e, s in enumerate(self.recording.final_success)]
+        self._gui = gui.build(self)

@@ -1,0 +1,106 @@
+"""Offline replays: a self-contained HTML file (viser's scene serializer) and a
+video of offscreen MuJoCo camera frames (imageio)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from her_lab.record import Recording, hindsight_markers, restore_state
+from her_lab.viewer.camera import OffscreenCamera
+
+HTML_BUDGET_BYTES = 3_000_000
+
+
+def export_html(recording: Recording, path: str | Path, episode: int = 0,
+                hindsight: tuple[str, ...] = ("future",), k: int = 4) -> Path:
+    """Write one HTML file that replays ``episode`` (robot, goal, trails and the
+    ``hindsight`` strategies' goals) with viser's playback bar; no server needed."""
+    import viser
+
+    from her_lab.viewer.scene import ReplayScene, set_initial_view
+
+    e = recording.episode(episode)
+    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    scene = None
+    try:
+        scene = ReplayScene(server, recording)
+        set_initial_view(server)
+        html = _serialize(server, scene, recording, e, hindsight, k)
+    finally:
+        server.stop()
+        if scene is not None:
+            scene.close()
+    path = Path(path)
+    path.write_text(html, encoding="utf-8")
+    if path.stat().st_size > HTML_BUDGET_BYTES:
+        print(f"her_lab export_html: {path} is {path.stat().st_size / 1e6:.1f} MB, over the 3 MB budget")
+    return path
+
+
+def _serialize(server, scene, rec: Recording, e: int, hindsight: tuple[str, ...], k: int) -> str:
+    reward_fn = scene.env.unwrapped.compute_reward
+
+    def show(step: int) -> None:
+        scene.show(e, step)
+        scene.set_markers([hindsight_markers(rec, e, step, s, k, np.random.default_rng([e, step, i]), reward_fn)
+                           for i, s in enumerate(hindsight)], labels=False)
+
+    show(0)
+    serializer = server.get_scene_serializer()
+    for step in range(1, rec.horizon + 1):
+        serializer.insert_sleep(rec.dt)
+        show(step)
+    serializer.insert_sleep(rec.dt)
+    return serializer.as_html()
+
+
+def render_frames(recording: Recording, episode: int = 0, size: int = 480) -> np.ndarray:
+    """Offscreen camera frames of every step, shape (T+1, size, size, 3) uint8.
+    Raises RuntimeError when no GL backend works."""
+    from her_lab.envs import make_env
+
+    e = recording.episode(episode)
+    env = make_env(recording.env_id)
+    env.reset(seed=recording.seed)
+    cam = OffscreenCamera(env.unwrapped.model, size, size)
+    try:
+        if not cam.available:
+            raise RuntimeError(cam.status)
+        frames = []
+        for step in range(recording.horizon + 1):
+            restore_state(env, recording, e, step)
+            frames.append(cam.render(env.unwrapped.data).copy())
+        return np.stack(frames)
+    finally:
+        cam.close()
+        env.close()
+
+
+def export_video(recording: Recording, path: str | Path, episode: int = 0, size: int = 480,
+                 speed: float = 1.0) -> Path:
+    """Write ``episode``'s camera frames as .gif (pillow) or .mp4 (needs imageio-ffmpeg)
+    at ``speed`` times real time."""
+    import imageio.v3 as iio
+
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in (".gif", ".mp4"):
+        raise ValueError(f"export_video writes .gif or .mp4, not {path.name!r}")
+    if suffix == ".mp4":
+        _require_ffmpeg(path)
+    frames = render_frames(recording, episode, size)
+    fps = speed / recording.dt
+    if suffix == ".gif":
+        iio.imwrite(path, frames, duration=1000.0 / fps, loop=0)
+    else:
+        iio.imwrite(path, frames, fps=fps, codec="libx264", plugin="FFMPEG")
+    return path
+
+
+def _require_ffmpeg(path: Path) -> None:
+    try:
+        import imageio_ffmpeg  # noqa: F401
+    except ImportError as err:
+        raise RuntimeError(f"writing {path.name} needs ffmpeg: pip install imageio-ffmpeg, or export a .gif") from err

@@ -1,0 +1,140 @@
+"""The GUI panel of ReplayViewer: builds the controls and wires them to the viewer."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import viser
+
+from her_lab.viewer.app import SPEEDS, STRATEGIES
+
+if TYPE_CHECKING:
+    from her_lab.viewer.app import ReplayViewer
+
+
+def build(v: "ReplayViewer") -> dict[str, Any]:
+    """Add all tabs to ``v.server``'s GUI; returns the handles by name."""
+    gui, h = v.server.gui, {}
+    tabs = gui.add_tab_group()
+    with tabs.add_tab("Replay", icon=viser.Icon.PLAYER_PLAY):
+        _replay_controls(v, h)
+    with tabs.add_tab("HER", icon=viser.Icon.TARGET):
+        _hindsight_controls(v, h)
+        _q_controls(v, h)
+        _what_if_controls(v, h)
+    with tabs.add_tab("Visualization", icon=viser.Icon.EYE):
+        v.scene.mj.create_overlay_gui()
+    with tabs.add_tab("Groups", icon=viser.Icon.LAYERS_INTERSECT):
+        v.scene.mj.create_groups_gui()
+    return h
+
+
+def _replay_controls(v: "ReplayViewer", h: dict[str, Any]) -> None:
+    gui, rec = v.server.gui, v.recording
+    h["episode"] = gui.add_dropdown("Episode", options=v._episode_labels, initial_value=v._episode_labels[0])
+    h["play"] = gui.add_button("Play", icon=viser.Icon.PLAYER_PLAY)
+    h["speed"] = gui.add_dropdown("Speed", options=list(SPEEDS), initial_value="1x")
+    h["loop"] = gui.add_checkbox("Loop", initial_value=v.loop)
+    h["step"] = gui.add_slider("Step", min=0, max=rec.horizon, step=1, initial_value=0)
+    h["info"] = gui.add_markdown("")
+    if v.camera_available:
+        h["camera"] = gui.add_image(np.zeros((v.camera_size, v.camera_size, 3), np.uint8),
+                                    label="MuJoCo camera", format="jpeg", jpeg_quality=80)
+    else:
+        h["camera_text"] = gui.add_markdown(f"*{v.camera_status}*")
+    h["plot"] = gui.add_image(v._plot(0).frame(0), label="Q · distance to goal · reward", format="png")
+
+    @h["episode"].on_update
+    def _(_: Any) -> None:
+        e = v._episode_labels.index(h["episode"].value)
+        if e != v.episode:
+            v.set_episode(e)
+
+    @h["play"].on_click
+    def _(_: Any) -> None:
+        v.pause() if v.playing else v.play()
+
+    @h["speed"].on_update
+    def _(_: Any) -> None:
+        v.speed = SPEEDS[h["speed"].value]
+
+    @h["loop"].on_update
+    def _(_: Any) -> None:
+        v.loop = bool(h["loop"].value)
+
+    @h["step"].on_update
+    def _(_: Any) -> None:
+        if int(h["step"].value) != v.step:
+            v.set_step(int(h["step"].value))
+
+
+def _redraw(v: "ReplayViewer") -> None:
+    v.set_step(v.step)
+
+
+def _hindsight_controls(v: "ReplayViewer", h: dict[str, Any]) -> None:
+    gui = v.server.gui
+    with gui.add_folder("Hindsight goals of transition t"):
+        gui.add_markdown("Goals each strategy would relabel (s_t, a_t, s_t+1) with; green: r(ag_t+1, g') = 0, "
+                         "red: -1. Shapes: final ■, future ●, episode ◆, random ▲; label j = source step.")
+        for name in STRATEGIES:
+            h[f"strategy_{name}"] = gui.add_checkbox(name, initial_value=name in v.strategies)
+        h["k"] = gui.add_slider("k", min=1, max=16, step=1, initial_value=v.k)
+        h["labels"] = gui.add_checkbox("Labels", initial_value=v.show_labels)
+        h["resample"] = gui.add_button("Resample goals")
+
+    def _changed(_: Any) -> None:
+        if v.syncing_gui:
+            return
+        chosen = {name for name in STRATEGIES if h[f"strategy_{name}"].value}
+        if (chosen, int(h["k"].value), bool(h["labels"].value)) != (v.strategies, v.k, v.show_labels):
+            v.configure_hindsight(chosen, int(h["k"].value), bool(h["labels"].value))
+
+    for key in [f"strategy_{name}" for name in STRATEGIES] + ["k", "labels"]:
+        h[key].on_update(_changed)
+
+    @h["resample"].on_click
+    def _(_: Any) -> None:
+        v.marker_seed += 1
+        _redraw(v)
+
+
+def _q_controls(v: "ReplayViewer", h: dict[str, Any]) -> None:
+    gui, enabled = v.server.gui, v.callbacks.q_landscape is not None
+    with gui.add_folder("Q landscape"):
+        h["q_on"] = gui.add_checkbox("Show Q(s, mu(s,g), g)", initial_value=False, disabled=not enabled,
+                                     hint=None if enabled else "needs an agent")
+        h["q_text"] = gui.add_markdown("candidate goals on a grid around the table, viridis: low to high Q"
+                                       if enabled else "*needs an agent (ReplayViewer(recording, agent=...))*")
+
+    @h["q_on"].on_update
+    def _(_: Any) -> None:
+        if bool(h["q_on"].value) != v.q_landscape_on:
+            v.show_q_landscape(bool(h["q_on"].value))
+
+
+def _what_if_controls(v: "ReplayViewer", h: dict[str, Any]) -> None:
+    gui, enabled = v.server.gui, v.callbacks.what_if is not None
+    with gui.add_folder("What-if goal"):
+        h["what_if_on"] = gui.add_checkbox("Drag a new goal", initial_value=False, disabled=not enabled)
+        h["what_if_text"] = gui.add_markdown("on release the agent runs from this step toward it"
+                                             if enabled else "*needs an agent (ReplayViewer(recording, agent=...))*")
+    h["gizmo"] = v.server.scene.add_transform_controls(
+        "/overlays/what_if_gizmo", scale=0.15, disable_rotations=True, visible=False,
+        position=v.recording.desired_goal[0, 0])
+
+    @h["what_if_on"].on_update
+    def _(_: Any) -> None:
+        h["gizmo"].visible = bool(h["what_if_on"].value)
+        if not h["gizmo"].visible:
+            v.scene.set_what_if(None)
+
+    @h["gizmo"].on_update
+    def _(event: Any) -> None:
+        if getattr(event, "phase", "end") != "end":
+            return
+        try:
+            v.run_what_if(np.asarray(h["gizmo"].position))
+        except Exception as err:  # show the failure in the panel, keep the server up
+            h["what_if_text"].content = f"what-if failed: {type(err).__name__}: {err}"
