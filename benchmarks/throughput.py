@@ -1,0 +1,152 @@
+"""Throughput against the machine's floors, measured in one run.
+
+1. Environment: Fetch env steps/s with 1 and W workers (her_lab's vector envs, a fixed
+   random policy), beside the physics floor: the time of the env's ``n_substeps`` calls to
+   ``mujoco.mj_step`` measured on the same model.
+2. Updates: DDPG + HER updates/s at each preset's network and batch size, beside the FLOP
+   floor: FLOPs per update / a matmul rate measured here, in the same run.
+
+    python benchmarks/throughput.py --out benchmarks/results/throughput.json
+
+Medians over --repeats runs, with min-max. The machine is noisy: compare ratios.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import sys
+import time
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+
+from her_lab.config import her_preset  # noqa: E402
+from her_lab.envs import make_env, make_vector_env  # noqa: E402
+from her_lab.her import HERBatch  # noqa: E402
+from her_lab.train_her import agent_for_env  # noqa: E402
+
+ENV_ID = "FetchPush-v4"
+
+
+def spread(values: list[float]) -> dict[str, float]:
+    return {"median": statistics.median(values), "min": min(values), "max": max(values)}
+
+
+def physics_floor_seconds_per_step(env_id: str, steps: int) -> float:
+    import mujoco
+
+    env = make_env(env_id)
+    env.reset(seed=0)
+    u = env.unwrapped
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        for _ in range(u.n_substeps):
+            mujoco.mj_step(u.model, u.data)
+    env.close()
+    return (time.perf_counter() - t0) / steps
+
+
+def env_steps_per_second(env_id: str, workers: int, steps: int) -> float:
+    envs = make_vector_env(env_id, workers, seed=0)
+    rng = np.random.default_rng(0)
+    envs.reset(seed=0)
+    actions = rng.uniform(-1, 1, (steps, workers, 4)).astype(np.float32)
+    t0 = time.perf_counter()
+    for i in range(steps):
+        envs.step(actions[i])
+        if (i + 1) % 50 == 0:
+            envs.reset()
+    elapsed = time.perf_counter() - t0
+    envs.close()
+    return steps * workers / elapsed
+
+
+def mlp_update_flops(in_dim: int, act_dim: int, hidden: tuple[int, ...], batch: int) -> float:
+    """Multiply-adds x 2 of one DDPG update: critic fwd+bwd, target actor+critic fwd,
+    actor fwd+bwd through the critic (backward ~ 2x forward)."""
+    def fwd(i: int, o: int) -> float:
+        dims = [i, *hidden, o]
+        return 2.0 * batch * sum(a * b for a, b in zip(dims[:-1], dims[1:]))
+
+    actor, critic = fwd(in_dim, act_dim), fwd(in_dim + act_dim, 1)
+    return 3 * critic + (actor + critic) + 3 * (actor + critic)
+
+
+def matmul_flops_per_second(threads: int, n: int = 1024, reps: int = 20) -> float:
+    torch.set_num_threads(threads)
+    a, b = torch.randn(n, n), torch.randn(n, n)
+    for _ in range(3):
+        a @ b
+    t0 = time.perf_counter()
+    for _ in range(reps):
+        a @ b
+    return 2.0 * n**3 * reps / (time.perf_counter() - t0)
+
+
+def updates_per_second(preset: str, threads: int, n: int) -> tuple[float, float]:
+    cfg = her_preset(ENV_ID, preset)
+    torch.set_num_threads(threads)
+    agent, dims = agent_for_env(cfg, ENV_ID)
+    rng = np.random.default_rng(0)
+    b = cfg.batch_size
+    batch = HERBatch(obs=rng.standard_normal((b, dims["obs_dim"])).astype(np.float32),
+                     act=rng.uniform(-1, 1, (b, dims["act_dim"])).astype(np.float32),
+                     goal=rng.standard_normal((b, 3)).astype(np.float32),
+                     next_obs=rng.standard_normal((b, dims["obs_dim"])).astype(np.float32),
+                     next_ag=rng.standard_normal((b, 3)).astype(np.float32), reward=-np.ones(b, np.float32),
+                     episode=np.zeros(b, int), t=np.zeros(b, int), relabelled=np.zeros(b, bool),
+                     goal_episode=np.zeros(b, int), goal_step=np.zeros(b, int))
+    for _ in range(5):
+        agent.learn(batch)
+    t0 = time.perf_counter()
+    for _ in range(n):
+        agent.learn(batch)
+    flops = mlp_update_flops(dims["obs_dim"] + 3, dims["act_dim"], cfg.hidden_sizes, b)
+    return n / (time.perf_counter() - t0), flops
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--env-steps", type=int, default=1000, help="vector steps per env measurement")
+    parser.add_argument("--updates", type=int, default=30)
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--out", type=Path, default=Path("benchmarks/results/throughput.json"))
+    args = parser.parse_args(argv)
+    r = range(args.repeats)
+    floor = spread([physics_floor_seconds_per_step(ENV_ID, args.env_steps) for _ in r])
+    env = {w: spread([env_steps_per_second(ENV_ID, w, args.env_steps // w) for _ in r])
+           for w in sorted({1, args.workers})}
+    matmul = spread([matmul_flops_per_second(args.threads) for _ in r])
+    updates = {}
+    for preset in ("baselines", "fast"):
+        runs = [updates_per_second(preset, args.threads, args.updates) for _ in r]
+        ups, flops = spread([x[0] for x in runs]), runs[0][1]
+        floor_ups = matmul["median"] / flops
+        updates[preset] = {"batch_size": her_preset(ENV_ID, preset).batch_size, "updates_per_s": ups,
+                           "gflop_per_update": flops / 1e9, "flop_floor_updates_per_s": floor_ups,
+                           "ratio_to_floor": floor_ups / ups["median"]}
+    physics_sps = 1.0 / floor["median"]
+    result = {
+        "env_id": ENV_ID, "cpu_count": os.cpu_count(), "threads": args.threads,
+        "physics_floor_steps_per_s_per_core": physics_sps,
+        "env_steps_per_s": {str(w): v for w, v in env.items()},
+        "env_ratio_to_floor": {str(w): physics_sps * min(w, os.cpu_count() or 1) / v["median"] for w, v in env.items()},
+        "matmul_gflop_per_s": {k: v / 1e9 for k, v in matmul.items()},
+        "updates": updates,
+    }
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(result, indent=2) + "\n")
+    print(json.dumps(result, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,44 @@
+"""Each benchmark script runs end to end with a tiny budget (no timing is asserted)."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def run(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, *args], cwd=ROOT, capture_output=True, text=True, timeout=600)
+
+
+def test_throughput_smoke(tmp_path):
+    out = tmp_path / "t.json"
+    proc = run("benchmarks/throughput.py", "--repeats", "1", "--env-steps", "40", "--updates", "2", "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    data = json.loads(out.read_text())
+    assert data["physics_floor_steps_per_s_per_core"] > 0
+    assert set(data["updates"]) == {"baselines", "fast"}
+    assert all(v["updates_per_s"]["median"] > 0 for v in data["updates"].values())
+
+
+def test_pendulum_benchmark_smoke(tmp_path):
+    out = tmp_path / "p.json"
+    proc = run("benchmarks/pendulum_ddpg.py", "--presets", "fast", "--seeds", "0", "--steps", "300", "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    data = json.loads(out.read_text())
+    assert data["runs"][0]["preset"] == "fast" and data["runs"][0]["total_steps"] == 300
+
+
+@pytest.mark.slow
+def test_ablation_and_summary_smoke(tmp_path):
+    proc = run("benchmarks/ablation.py", "FetchReach-v4", "--variants", "future", "none", "--seeds", "0",
+               "--epochs", "1", "--out", str(tmp_path), "--", "--cycles", "1")
+    assert proc.returncode == 0, proc.stderr
+    assert (tmp_path / "FetchReach-v4.png").stat().st_size > 0
+    summary = json.loads((tmp_path / "FetchReach-v4.json").read_text())
+    assert set(summary) == {"future", "none"}
+    proc = run("benchmarks/summarize_run.py", str(tmp_path / "FetchReach-v4" / "future-seed0"))
+    assert proc.returncode == 0 and "| epoch |" in proc.stdout
