@@ -76,9 +76,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--epochs", type=int, default=10)
     parser.add_argument("--out", type=Path, default=Path("assets/ablations"))
     parser.add_argument("--name", default=None, help="file stem of the plot and summary (default ENV_ID)")
-    parser.add_argument("extra", nargs=argparse.REMAINDER, help="more her-lab train flags, after --")
-    args = parser.parse_args(argv)
-    extra = [a for a in args.extra if a != "--"]
+    argv = list(sys.argv[1:] if argv is None else argv)
+    extra = argv[argv.index("--") + 1:] if "--" in argv else []  # more her-lab train flags, after --
+    args = parser.parse_args(argv[: argv.index("--")] if "--" in argv else argv)
     results: dict[str, list[list[dict]]] = {}
     for variant in args.variants:
         results[variant] = [read_metrics(run_variant(args.env_id, variant, s, args.epochs, args.out, extra) / METRICS)
