@@ -230,6 +230,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (UsageError, EnvError, CheckpointError, RunDirError, RecordingError) as err:
         print(f"her-lab {args.command}: error: {err}", file=sys.stderr)
         return EXIT_USAGE
+    except FloatingPointError as err:
+        print(f"her-lab {args.command}: training diverged: {err}", file=sys.stderr)
+        return 3
     except KeyboardInterrupt:
         print("interrupted; the last checkpoint is intact (continue with --resume)", file=sys.stderr)
         return 130

@@ -59,3 +59,21 @@ def test_resume_from_checkpoint_alone(tmp_path):
     resumed = train_her("FetchReach-v4", tiny(epochs=2), seed=2, run_dir=tmp_path, resume=True, progress=False)
     assert [m["epoch"] for m in resumed.metrics] == [1, 2]
     assert resumed.metrics[1]["env_steps"] == 2 * resumed.metrics[0]["env_steps"]
+
+
+def test_nan_stops_training_and_keeps_the_last_good_checkpoint(tmp_path, monkeypatch):
+    from her_lab.goal_agent import GoalAgent
+
+    train_her("FetchReach-v4", tiny(epochs=1), seed=0, run_dir=tmp_path, progress=False)
+    good = (tmp_path / runs.CHECKPOINT).read_bytes()
+    real_learn = GoalAgent.learn
+
+    def poisoned(self, batch, terminal_step=None):
+        out = real_learn(self, batch, terminal_step)
+        return {**out, "critic_loss": float("nan")}
+
+    monkeypatch.setattr(GoalAgent, "learn", poisoned)
+    with pytest.raises(FloatingPointError, match="critic_loss became NaN or inf in the update of epoch 1"):
+        train_her("FetchReach-v4", tiny(epochs=2), seed=0, run_dir=tmp_path, resume=True, progress=False)
+    assert (tmp_path / runs.CHECKPOINT).read_bytes() == good
+    assert len(runs.read_metrics(tmp_path / runs.METRICS)) == 1
