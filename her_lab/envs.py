@@ -7,6 +7,7 @@ rest of the library sees plain arrays.
 from __future__ import annotations
 
 import os
+import signal
 from collections.abc import Callable
 from typing import Any
 
@@ -145,6 +146,8 @@ def make_vector_env(
         def thunk() -> gym.Env:
             import torch
 
+            if num_envs > 1:  # a worker process: Ctrl+C is the parent's to handle
+                signal.signal(signal.SIGINT, signal.SIG_IGN)
             torch.set_num_threads(1)
             env = make_env(env_id)
             if grasped_start_prob > 0:
@@ -159,6 +162,15 @@ def make_vector_env(
     if num_envs == 1:
         return gym.vector.SyncVectorEnv(fns, autoreset_mode=mode)
     return gym.vector.AsyncVectorEnv(fns, autoreset_mode=mode, context="fork")
+
+
+def close_quietly(env: gym.Env | gym.vector.VectorEnv) -> None:
+    """Close an env whose worker processes may already be gone (Ctrl+C, a kill)."""
+    try:
+        env.close()
+    except (BrokenPipeError, EOFError, ConnectionResetError, OSError):
+        if isinstance(env, gym.vector.AsyncVectorEnv):
+            env.close(terminate=True)
 
 
 def env_dims(env: gym.Env) -> dict[str, int]:

@@ -24,7 +24,7 @@ from tqdm import tqdm
 from her_lab import runs
 from her_lab.buffers import EpisodeBuffer
 from her_lab.config import HERConfig, config_from_dict, config_to_dict
-from her_lab.envs import check_goal_env, env_dims, make_env, make_vector_env, reward_function
+from her_lab.envs import check_goal_env, close_quietly, env_dims, make_env, make_vector_env, reward_function
 from her_lab.goal_agent import GoalAgent
 from her_lab.her import sample_her_batch
 from her_lab.plots import plot_learning_curve
@@ -191,8 +191,8 @@ def train_her(
                              epoch + 1, env_steps, row["wall_time"])
     finally:
         bar.close()
-        train_envs.close()
-        test_envs.close()
+        close_quietly(train_envs)
+        close_quietly(test_envs)
     return HERRun(agent, metrics, run_dir)
 
 
