@@ -100,46 +100,15 @@ def train_her(
         run_dir = Path(run_dir)
         run_dir.mkdir(parents=True, exist_ok=True)
         if resume:
-            ckpt = runs.load_checkpoint(run_dir / runs.CHECKPOINT, env_id)
-            saved_cfg = config_from_dict("her", ckpt["config"])
-            if saved_cfg.replace(epochs=cfg.epochs) != cfg:
-                raise runs.RunDirError(
-                    f"--resume with a different config than {run_dir / runs.CONFIG}; "
-                    "resume with the same preset and options (only --epochs may change)"
-                )
-            agent.load_state_dict(ckpt["agent"])
-            metrics = list(ckpt["metrics"])
-            start_epoch = int(ckpt["progress"]["epoch"])
-            env_steps = int(ckpt["progress"]["env_steps"])
-            wall_offset = float(ckpt["progress"]["wall_time"])
-            state_path = run_dir / runs.RESUME_STATE
-            if state_path.exists():
-                state = torch.load(state_path, map_location="cpu", weights_only=False)
-                if int(state["epoch"]) != start_epoch:
-                    raise runs.CheckpointError("resume_state.pt does not match checkpoint.pt; cannot resume")
-                buffer.load_state_dict(state["buffer"])
-                rng.bit_generator.state = state["rng"]
-                torch.set_rng_state(state["torch_rng"])
-            else:  # e.g. a shipped checkpoint.pt copied into a fresh run directory
-                print(f"note: no {runs.RESUME_STATE} in {run_dir}: resuming weights, normalisers and "
-                      "metrics with an empty replay buffer (the run will not match an uninterrupted one)",
-                      file=sys.stderr)
-                rng = np.random.default_rng([seed, start_epoch])
-            runs.write_metrics(metrics, run_dir / runs.METRICS)  # drops any row past the checkpoint
+            metrics, start_epoch, env_steps, wall_offset, rng = _restore(run_dir, env_id, cfg, seed, agent, buffer, rng)
         runs.write_config({"algo": "her", "env_id": env_id, "seed": seed, "command": command,
                            "config": config_to_dict(cfg)}, run_dir / runs.CONFIG)
 
     train_envs = make_vector_env(env_id, cfg.workers, seed, cfg.grasped_start_prob)
     test_envs = make_vector_env(env_id, cfg.workers, seed + 1)
-    rounds = cfg.episodes_per_cycle // cfg.workers
-    terminal_step = T - 1 if cfg.terminal_on_timeout else None
-    total = cfg.epochs * cfg.cycles
-    bar = tqdm(total=total, initial=start_epoch * cfg.cycles, disable=not progress,
+    bar = tqdm(total=cfg.epochs * cfg.cycles, initial=start_epoch * cfg.cycles, disable=not progress,
                desc=f"HER {env_id}", unit="cycle", file=sys.stdout, dynamic_ncols=True)
     t0 = time.perf_counter() - wall_offset
-
-    def behaviour(o: np.ndarray, g: np.ndarray) -> np.ndarray:
-        return agent.act(o, g, explore=True, rng=rng)
 
     def deterministic(o: np.ndarray, g: np.ndarray) -> np.ndarray:
         return agent.act(o, g)
@@ -149,40 +118,21 @@ def train_her(
             losses: list[dict[str, float]] = []
             train_success: list[float] = []
             for cycle in range(cfg.cycles):
-                # Sample goals and initial states; run pi_b for T steps in every worker.
                 episode_seed = seed * 1_000_003 + (epoch * cfg.cycles + cycle) * 97
-                batches = [collect_goal_episodes(train_envs, behaviour, T, seed=episode_seed + i * 7)
-                           for i in range(rounds)]
-                episodes = concat_episodes(batches)
-                env_steps += episodes["act"].shape[0] * T
-                train_success.extend(episodes["success"].tolist())
-                slots = buffer.store(episodes)
-                # Normalise with the goals the learner will see: relabel the new episodes.
-                fresh = sample_her_batch(buffer, len(slots) * T, cfg.strategy, cfg.k, reward_fn, rng, slots)
-                agent.update_normalizers(fresh)
-                # "for t = 1, N: sample a minibatch B from R; one step of optimization".
-                for _ in range(cfg.n_batches):
-                    batch = sample_her_batch(buffer, cfg.batch_size, cfg.strategy, cfg.k, reward_fn, rng)
-                    losses.append(agent.learn(batch, terminal_step))
-                _check_finite(losses[-1], f"the update of epoch {epoch}, cycle {cycle}")
-                agent.update_targets()
+                cycle_losses, success = run_cycle(agent, cfg, train_envs, buffer, reward_fn, rng, T, episode_seed)
+                _check_finite(cycle_losses[-1], f"the update of epoch {epoch}, cycle {cycle}")
+                losses += cycle_losses
+                train_success += success
+                env_steps += len(success) * T
                 bar.update(1)
                 if cycle % 5 == 4 or cycle == cfg.cycles - 1:
                     last = metrics[-1]["test_success"] if metrics else float("nan")
                     bar.set_postfix(test_success=f"{last:.2f}", train_success=f"{np.mean(train_success):.2f}",
                                     q=f"{losses[-1]['mean_q']:.1f}", steps=env_steps)
+            # Deterministic test episodes after every epoch.
             test = evaluate_goal_policy(test_envs, deterministic, T, cfg.test_episodes,
                                         seed=TEST_SEED_OFFSET + seed * 1000 + epoch)
-            row = {
-                "epoch": epoch + 1, "env_steps": env_steps, "episodes": buffer.episodes_seen,
-                "updates": agent.ddpg.updates, "wall_time": round(time.perf_counter() - t0, 2),
-                "train_success": float(np.mean(train_success)), "test_success": test["success_rate"],
-                "test_return": test["mean_return"],
-                "critic_loss": float(np.mean([x["critic_loss"] for x in losses])),
-                "actor_loss": float(np.mean([x["actor_loss"] for x in losses])),
-                "mean_q": float(np.mean([x["mean_q"] for x in losses])),
-            }
-            _check_finite({k: v for k, v in row.items() if isinstance(v, float)}, f"epoch {epoch + 1}")
+            row = _epoch_row(epoch + 1, env_steps, buffer, agent, time.perf_counter() - t0, train_success, test, losses)
             metrics.append(row)
             bar.set_postfix(test_success=f"{row['test_success']:.2f}",
                             train_success=f"{row['train_success']:.2f}", q=f"{row['mean_q']:.1f}", steps=env_steps)
@@ -194,6 +144,79 @@ def train_her(
         close_quietly(train_envs)
         close_quietly(test_envs)
     return HERRun(agent, metrics, run_dir)
+
+
+def run_cycle(agent: GoalAgent, cfg: HERConfig, envs: Any, buffer: EpisodeBuffer, reward_fn: Any,
+              rng: np.random.Generator, horizon: int, episode_seed: int) -> tuple[list[dict[str, float]], list[float]]:
+    """One cycle of Figure 1.2: episodes with pi_b, store, normalise, n_batches updates, targets.
+
+    Returns the losses of each update and the success of each new episode.
+    """
+    # Sample goals and initial states; run pi_b for T steps in every worker.
+    def behaviour(o: np.ndarray, g: np.ndarray) -> np.ndarray:
+        return agent.act(o, g, explore=True, rng=rng)
+
+    rounds = cfg.episodes_per_cycle // cfg.workers
+    episodes = concat_episodes([collect_goal_episodes(envs, behaviour, horizon, seed=episode_seed + i * 7)
+                                for i in range(rounds)])
+    slots = buffer.store(episodes)
+    # Normalise with the goals the learner will see: relabel the new episodes.
+    fresh = sample_her_batch(buffer, len(slots) * horizon, cfg.strategy, cfg.k, reward_fn, rng, slots)
+    agent.update_normalizers(fresh)
+    # "for t = 1, N: sample a minibatch B from R; perform one step of optimization".
+    terminal_step = horizon - 1 if cfg.terminal_on_timeout else None
+    losses = []
+    for _ in range(cfg.n_batches):
+        batch = sample_her_batch(buffer, cfg.batch_size, cfg.strategy, cfg.k, reward_fn, rng)
+        losses.append(agent.learn(batch, terminal_step))
+    agent.update_targets()  # polyak-averaged targets, once per cycle
+    return losses, episodes["success"].tolist()
+
+
+def _epoch_row(epoch: int, env_steps: int, buffer: EpisodeBuffer, agent: GoalAgent, wall: float,
+               train_success: list[float], test: dict[str, float], losses: list[dict[str, float]]) -> dict[str, Any]:
+    row = {
+        "epoch": epoch, "env_steps": env_steps, "episodes": buffer.episodes_seen,
+        "updates": agent.ddpg.updates, "wall_time": round(wall, 2),
+        "train_success": float(np.mean(train_success)), "test_success": test["success_rate"],
+        "test_return": test["mean_return"],
+        "critic_loss": float(np.mean([x["critic_loss"] for x in losses])),
+        "actor_loss": float(np.mean([x["actor_loss"] for x in losses])),
+        "mean_q": float(np.mean([x["mean_q"] for x in losses])),
+    }
+    _check_finite({k: v for k, v in row.items() if isinstance(v, float)}, f"epoch {epoch}")
+    return row
+
+
+def _restore(run_dir: Path, env_id: str, cfg: HERConfig, seed: int, agent: GoalAgent, buffer: EpisodeBuffer,
+             rng: np.random.Generator) -> tuple[list[dict[str, Any]], int, int, float, np.random.Generator]:
+    """Load checkpoint.pt (and resume_state.pt, if there) into agent, buffer and rng."""
+    ckpt = runs.load_checkpoint(run_dir / runs.CHECKPOINT, env_id)
+    saved_cfg = config_from_dict("her", ckpt["config"])
+    if saved_cfg.replace(epochs=cfg.epochs) != cfg:
+        raise runs.RunDirError(
+            f"--resume with a different config than {run_dir / runs.CONFIG}; "
+            "resume with the same preset and options (only --epochs may change)"
+        )
+    agent.load_state_dict(ckpt["agent"])
+    metrics = list(ckpt["metrics"])
+    progress = ckpt["progress"]
+    start_epoch = int(progress["epoch"])
+    state_path = run_dir / runs.RESUME_STATE
+    if state_path.exists():
+        state = torch.load(state_path, map_location="cpu", weights_only=False)
+        if int(state["epoch"]) != start_epoch:
+            raise runs.CheckpointError("resume_state.pt does not match checkpoint.pt; cannot resume")
+        buffer.load_state_dict(state["buffer"])
+        rng.bit_generator.state = state["rng"]
+        torch.set_rng_state(state["torch_rng"])
+    else:  # e.g. a shipped checkpoint.pt copied into a fresh run directory
+        print(f"note: no {runs.RESUME_STATE} in {run_dir}: resuming weights, normalisers and "
+              "metrics with an empty replay buffer (the run will not match an uninterrupted one)",
+              file=sys.stderr)
+        rng = np.random.default_rng([seed, start_epoch])
+    runs.write_metrics(metrics, run_dir / runs.METRICS)  # drops any row past the checkpoint
+    return metrics, start_epoch, int(progress["env_steps"]), float(progress["wall_time"]), rng
 
 
 def save_her_run(run_dir: Path, env_id: str, cfg: HERConfig, dims: dict[str, int], agent: GoalAgent,
