@@ -44,6 +44,8 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--force", action="store_true", help="overwrite a non-empty --run-dir")
     train.add_argument("--device", default="auto", choices=("auto", "cpu", "cuda"))
     train.add_argument("--no-progress", action="store_true", help="no progress bar")
+    train.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
+                       help="override any config field, e.g. --set polyak=0.8 (repeatable)")
     ddpg = train.add_argument_group("DDPG only")
     ddpg.add_argument("--steps", type=_positive, default=None, help="environment steps to train for")
     ddpg.add_argument("--noise", choices=("ou", "gaussian"), default=None)
@@ -120,6 +122,33 @@ def _her_config(args: argparse.Namespace):
         raise UsageError(str(err)) from None
 
 
+def _apply_overrides(cfg, assignments: list[str]):
+    """``--set field=value``: parse each value as the field's current type."""
+    import dataclasses
+
+    fields = {f.name for f in dataclasses.fields(cfg)}
+    changes = {}
+    for text in assignments:
+        name, sep, raw = text.partition("=")
+        if not sep or name not in fields:
+            raise UsageError(f"--set {text!r}: expected FIELD=VALUE with FIELD one of {sorted(fields)}")
+        current = getattr(cfg, name)
+        try:
+            if isinstance(current, bool):
+                value = {"true": True, "false": False, "1": True, "0": False}[raw.lower()]
+            elif isinstance(current, tuple):
+                value = tuple(int(x) for x in raw.split(","))
+            else:
+                value = type(current)(raw)
+        except (KeyError, ValueError):
+            raise UsageError(f"--set {text!r}: {raw!r} is not a valid {type(current).__name__}") from None
+        changes[name] = value
+    try:
+        return cfg.replace(**changes)
+    except ValueError as err:
+        raise UsageError(str(err)) from None
+
+
 def cmd_train(args: argparse.Namespace) -> int:
     from her_lab import runs
     from her_lab.envs import check_env_id, is_goal_env_id
@@ -134,7 +163,7 @@ def cmd_train(args: argparse.Namespace) -> int:
         from her_lab.config import config_from_dict
         from her_lab.train_her import train_her
 
-        cfg = _her_config(args)
+        cfg = _apply_overrides(_her_config(args), args.set)
         if args.resume:
             ckpt = runs.load_checkpoint(run_dir / runs.CHECKPOINT, args.env_id)
             saved = config_from_dict("her", ckpt["config"])
@@ -149,7 +178,7 @@ def cmd_train(args: argparse.Namespace) -> int:
 
     if any(getattr(args, n) is not None for n in ("strategy", "k", "epochs", "cycles", "workers")):
         raise UsageError(f"--strategy/--k/--epochs/--cycles/--workers are HER options; {args.env_id} trains with DDPG")
-    cfg = ddpg_config_from_args(args)
+    cfg = _apply_overrides(ddpg_config_from_args(args), args.set)
     runs.prepare_run_dir(run_dir, args.resume, args.force)
     result = train_ddpg(args.env_id, cfg, args.seed, run_dir, not args.no_progress, device, command,
                         resume=args.resume)

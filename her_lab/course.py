@@ -9,7 +9,7 @@ AssertionError.
 
 Nothing here re-implements the algorithm: the reference answers are her_lab's own
 functions (``soft_update``, ``critic_targets``, ``hindsight_goal_indices``,
-``Normalizer``, the env's ``compute_reward``).
+``sample_her_batch``, ``Normalizer``, the env's ``compute_reward``).
 """
 
 from __future__ import annotations
@@ -25,8 +25,9 @@ import numpy as np
 import torch
 from torch import nn
 
+from her_lab.buffers import EpisodeBuffer
 from her_lab.ddpg import critic_targets, soft_update
-from her_lab.her import GoalStrategy, hindsight_goal_indices
+from her_lab.her import GoalStrategy, hindsight_goal_indices, sample_her_batch
 from her_lab.normalizer import Normalizer
 
 PACKAGE_ROOT = Path(__file__).resolve().parent.parent
@@ -167,6 +168,54 @@ def check_critic_targets(fn: Callable[..., Any], raise_on_fail: bool = False) ->
                    raise_on_fail)
 
 
+def check_clipped_targets(fn: Callable[[torch.Tensor, torch.Tensor, float], Any],
+                          raise_on_fail: bool = False) -> None:
+    """Compare ``fn(rewards, next_q, gamma)`` with ``her_lab.critic_targets`` clipped to
+    [-1/(1-gamma), 0], the targets of DDPG + HER on a -1/0 reward (nothing is terminal).
+
+    The inputs are torch tensors of shape (B,): rewards in {-1, 0}, and next_q spread
+    well outside the possible range, as an untrained target critic's values are.
+    """
+    name = _name(fn)
+    g = torch.Generator().manual_seed(0)
+    for trial, gamma in enumerate([0.98, 0.9, 0.5]):
+        b = 200 + trial
+        low = -1.0 / (1.0 - gamma)
+        rewards = -(torch.rand(b, generator=g) < 0.7).float()
+        next_q = low * (1.6 * torch.rand(b, generator=g) - 0.3)  # from 0.3 |low| above 0 to 1.3 |low| below low
+        out, err = _call(fn, rewards.clone(), next_q.clone(), gamma)
+        if err:
+            return _report(False, f"{name}(rewards, next_q, gamma) raised {err}", raise_on_fail)
+        got = _to_numpy(out).astype(np.float64)
+        want = critic_targets(rewards, next_q, gamma, clip=(low, 0.0)).numpy().astype(np.float64)
+        if got.shape != want.shape:
+            return _report(False, f"{name} returned shape {got.shape}, expected {want.shape} (one y_i per "
+                           "transition)", raise_on_fail)
+        if np.allclose(got, want, atol=1e-5):
+            continue
+        r, q = rewards.numpy().astype(np.float64), next_q.numpy().astype(np.float64)
+        y = r + gamma * q
+        hint = ""
+        if np.allclose(got, y, atol=1e-5):
+            hint = " The targets are not clipped at all."
+        elif np.allclose(got, r + gamma * np.clip(q, low, 0.0), atol=1e-5):
+            hint = (" You clipped Q' instead of y: clip the whole target r + gamma * Q', which can exceed 0 "
+                    "when Q' > 0 and r = -1 does not pull it back.")
+        elif np.allclose(got, np.clip(y, -50.0, 0.0), atol=1e-5):
+            hint = " The lower bound must follow gamma: -1/(1-gamma), not the -50 of gamma = 0.98."
+        elif np.allclose(got, np.minimum(y, 0.0), atol=1e-5):
+            hint = f" Only the upper bound 0 is applied; clip from below at -1/(1-gamma) = {low:.4g} too."
+        elif np.allclose(got, np.maximum(y, low), atol=1e-5):
+            hint = " Only the lower bound is applied; no return of a -1/0 reward is above 0."
+        elif np.allclose(got, np.clip(y, -1.0 / gamma, 0.0), atol=1e-5):
+            hint = " The lower bound is -1/(1-gamma), the return of a reward of -1 at every step forever."
+        diff = float(np.abs(got - want).max())
+        return _report(False, f"with gamma={gamma}, y differs from her_lab.critic_targets(..., clip=(-1/(1-gamma), "
+                       f"0)) by up to {diff:.4g}.{hint}", raise_on_fail)
+    return _report(True, f"{name} agrees with her_lab.critic_targets clipped to [-1/(1-gamma), 0] "
+                   "(gamma 0.98, 0.9, 0.5; targets outside the range on both sides).", raise_on_fail)
+
+
 # ----------------------------------------------------------------------------- HER
 def check_future_strategy(fn: Callable[[np.ndarray, int, np.random.Generator], Any],
                           raise_on_fail: bool = False) -> None:
@@ -271,6 +320,127 @@ def check_reward_function(fn: Callable[[np.ndarray, np.ndarray], Any], env_id: s
                    raise_on_fail)
 
 
+def _random_walk_buffer(rng: np.random.Generator, n: int = 24, T: int = 50) -> EpisodeBuffer:
+    """A buffer of n synthetic Fetch-like episodes whose achieved goal moves about 5 cm a
+    step (so r(ag_t, g) and r(ag_{t+1}, g) often differ) and whose observation starts
+    with the achieved goal. Every stored number is distinct, so a goal can be traced
+    back to the step it was copied from."""
+    start = rng.uniform([1.1, 0.5, 0.42], [1.5, 1.0, 0.45], size=(n, 1, 3))
+    ag = start + np.cumsum(rng.normal(0.0, 0.03, size=(n, T + 1, 3)), axis=1)
+    ag[:, 0] = start[:, 0]
+    g = np.repeat(rng.uniform([1.1, 0.5, 0.42], [1.5, 1.0, 0.8], size=(n, 1, 3)), T, axis=1)
+    obs = np.concatenate([ag, rng.standard_normal((n, T + 1, 3))], axis=-1)
+    buffer = EpisodeBuffer(obs_dim=6, goal_dim=3, act_dim=4, horizon=T, capacity_transitions=n * T)
+    buffer.store({"obs": obs, "ag": ag, "g": g, "act": rng.uniform(-1, 1, size=(n, T, 4))})
+    return buffer
+
+
+def _field(batch: Any, key: str) -> np.ndarray | None:
+    value = batch.get(key) if isinstance(batch, dict) else getattr(batch, key, None)
+    return None if value is None else _to_numpy(value)
+
+
+def check_her_batch(fn: Callable[..., Any], env_id: str = "FetchPush-v4", raise_on_fail: bool = False) -> None:
+    """Check ``fn(buffer, batch_size, k, reward_fn, rng)``, a ``future`` relabelling sampler
+    that returns a batch like ``her_lab.sample_her_batch(buffer, batch_size, "future", k,
+    reward_fn, rng)`` (a HERBatch, or a dict with the same names).
+
+    It runs on an EpisodeBuffer of synthetic episodes and checks, per sample, what must
+    hold: s_t and s_{t+1} belong together, each goal is the original one or an achieved
+    goal ag_j of the same episode with j in [t+1, T], and the reward is the env's
+    compute_reward(ag_{t+1}, goal). Then the shares (relabelled, j = t+1, reward 0) are
+    compared with her_lab's ``sample_her_batch`` on the same buffer.
+    """
+    from her_lab.envs import make_env, reward_function
+
+    name = _name(fn)
+    env = make_env(env_id)
+    reward_fn = reward_function(env)
+    env.close()
+    buffer = _random_walk_buffer(np.random.default_rng(0))
+    T, b, k = buffer.horizon, 20_000, 4
+    batch, err = _call(fn, buffer, b, k, reward_fn, np.random.default_rng(1))
+    if err:
+        return _report(False, f"{name}(buffer, batch_size, k, reward_fn, rng) raised {err}", raise_on_fail)
+    fields = {key: _field(batch, key) for key in ("obs", "goal", "next_obs", "reward", "episode", "t")}
+    missing = [key for key, value in fields.items() if value is None]
+    if missing:
+        return _report(False, f"{name} returned a batch without {missing}: return a HERBatch (or a dict) with "
+                       "obs, goal, next_obs, reward, episode and t", raise_on_fail)
+    ep, t = fields["episode"].astype(np.int64), fields["t"].astype(np.int64)
+    goal, reward = fields["goal"], fields["reward"].astype(np.float64).reshape(-1)
+    if ep.shape != (b,) or t.shape != (b,) or goal.shape != (b, 3) or reward.shape != (b,):
+        return _report(False, f"{name} returned episode {ep.shape}, t {t.shape}, goal {goal.shape}, reward "
+                       f"{reward.shape} for batch_size={b}; expected ({b},), ({b},), ({b}, 3), ({b},)", raise_on_fail)
+    if ((ep < 0) | (ep >= buffer.n_episodes)).any():
+        return _report(False, f"some episode indices are outside [0, {buffer.n_episodes - 1}]", raise_on_fail)
+    if ((t < 0) | (t >= T)).any():
+        return _report(False, f"some transition indices t are outside [0, T-1] = [0, {T - 1}]; t = T is the final "
+                       "state, which starts no transition", raise_on_fail)
+    if not np.allclose(fields["obs"], buffer.obs[ep, t]):
+        return _report(False, "obs is not s_t of the sampled (episode, t): take buffer.obs[episode, t]", raise_on_fail)
+    if not np.allclose(fields["next_obs"], buffer.obs[ep, t + 1]):
+        return _report(False, "next_obs is not s_{t+1} of the sampled (episode, t): take buffer.obs[episode, t + 1]",
+                       raise_on_fail)
+    original = np.all(goal == buffer.g[ep, t], axis=-1)
+    match = np.all(buffer.ag[ep] == goal[:, None].astype(buffer.ag.dtype), axis=-1)  # (B, T+1): goal == ag_j?
+    from_episode = match.any(axis=1)
+    j = match.argmax(axis=1)
+    stray = ~original & ~from_episode
+    if stray.any():
+        some = goal[stray][:200, None].astype(buffer.ag.dtype)
+        elsewhere = np.all(buffer.ag.reshape(1, -1, 3) == some, axis=-1).any(axis=1)
+        hint = (" They are achieved goals of OTHER episodes: that is the 'random' strategy; 'future' takes them from "
+                "the transition's own episode." if elsewhere.all() else
+                " A goal must be copied from buffer.ag[episode, j] (or be the original buffer.g[episode, t]).")
+        return _report(False, f"{int(stray.sum())} of {b} goals are neither the original goal nor an achieved goal of "
+                       f"the same episode.{hint}", raise_on_fail)
+    relabelled = ~original
+    if (relabelled & (j < t)).any():
+        return _report(False, "some hindsight goals come from BEFORE the transition (j < t): 'future' goals are the "
+                       "achieved goals after it, j in [t+1, T].", raise_on_fail)
+    if (relabelled & (j == t)).any():
+        return _report(False, "some hindsight goals are ag_t, where s_t already was: future goals are ag_j with j in "
+                       "[t+1, T], the places the action a_t and its successors led to.", raise_on_fail)
+    share, expected = float(relabelled.mean()), 1.0 - 1.0 / (1.0 + k)
+    if abs(share - expected) > 0.02:
+        hint = " The probabilities look swapped: KEEP the original goal with 1/(1+k)." \
+            if abs(share - 1.0 / (1.0 + k)) < 0.02 else ""
+        return _report(False, f"{share:.3f} of the goals are relabelled, expected 1 - 1/(1+k) = {expected:.3f} for "
+                       f"k={k}.{hint}", raise_on_fail)
+    want = np.asarray(reward_fn(buffer.ag[ep, t + 1], goal, None), dtype=np.float64)
+    wrong = ~np.isclose(reward, want)
+    if wrong.any():
+        hint = ""
+        if np.allclose(reward, np.asarray(reward_fn(buffer.ag[ep, t], goal, None))):
+            hint = (" They are r(ag_t, g'): the reward of transition t is read off the NEXT achieved goal ag_{t+1}, "
+                    "the state its action produced.")
+        elif np.allclose(reward, np.asarray(reward_fn(buffer.ag[ep, t + 1], buffer.g[ep, t], None))):
+            hint = " They are the rewards of the ORIGINAL goal: recompute them after relabelling, with the new goal."
+        elif np.allclose(reward, -want - 1):
+            hint = " 0 and -1 are swapped."
+        return _report(False, f"{int(wrong.sum())} of {b} rewards differ from compute_reward(ag_{{t+1}}, goal).{hint}",
+                       raise_on_fail)
+    ref = sample_her_batch(buffer, b, GoalStrategy.FUTURE, k, reward_fn, np.random.default_rng(2))
+    ref_relabelled = ref.relabelled
+    ref_u = ((ref.goal_step - ref.t - 1) / (T - ref.t))[ref_relabelled]
+    u = ((j - t - 1) / (T - t))[relabelled]
+    stats = {
+        "the share with j = t+1": (float((relabelled & (j == t + 1)).mean()),
+                                   float((ref_relabelled & (ref.goal_step == ref.t + 1)).mean()), 0.01),
+        "the share with j = T": (float((relabelled & (j == T)).mean()),
+                                 float((ref_relabelled & (ref.goal_step == T)).mean()), 0.01),
+        "the mean of (j - t - 1) / (T - t)": (float(u.mean()), float(ref_u.mean()), 0.02),
+        "the share of reward 0": (float((reward == 0).mean()), float((ref.reward == 0).mean()), 0.02),
+    }
+    for label, (theirs, ours, tol) in stats.items():
+        if abs(theirs - ours) > tol:
+            return _report(False, f"{label} is {theirs:.3f}; her_lab.sample_her_batch('future') gives {ours:.3f}: draw j "
+                           "uniformly from [t+1, T] for every transition.", raise_on_fail)
+    return _report(True, f"{name} relabels like her_lab.sample_her_batch('future'): goals from [t+1, T] of the same "
+                   f"episode, {share:.2f} relabelled, rewards r(ag_{{t+1}}, g') ({b} samples).", raise_on_fail)
+
+
 def check_normalize(fn: Callable[[np.ndarray, np.ndarray, float, float], Any], raise_on_fail: bool = False) -> None:
     """Compare ``fn(x, seen, eps, clip)`` with ``her_lab.Normalizer`` fed with ``seen``.
 
@@ -314,6 +484,6 @@ def check_normalize(fn: Callable[[np.ndarray, np.ndarray, float, float], Any], r
 
 
 __all__ = [
-    "check_critic_targets", "check_future_strategy", "check_normalize", "check_reward_function",
-    "check_soft_update", "find_asset", "show_source",
+    "check_clipped_targets", "check_critic_targets", "check_future_strategy", "check_her_batch", "check_normalize",
+    "check_reward_function", "check_soft_update", "find_asset", "show_source",
 ]

@@ -26,10 +26,16 @@ def run_cli(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
     (["train", "Pendulum-v1", "--strategy", "future"], "are HER options"),
     (["train", "FetchReach-v4", "--steps", "100"], "are DDPG options"),
     (["eval", "no/such/checkpoint.pt"], "does not exist"),
+    (["train", "FetchReach-v4", "--set", "polyk=0.8"], "expected FIELD=VALUE with FIELD one of"),
+    (["train", "FetchReach-v4", "--set", "k=four"], "'four' is not a valid int"),
+    (["train", "FetchReach-v4", "--set", "strategy=best"], "unknown goal strategy 'best'"),
+    (["view", "no/such/checkpoint.pt"], "does not exist"),
+    (["record", "zero", "--out", "x.npz"], "--env is needed"),
 ])
 def test_bad_input_exit_code_and_message(args, message, tmp_path, capsys):
     run_dir = tmp_path / "run"
     code = main([*args, "--run-dir", str(run_dir)] if args[0] == "train" else args)
+    assert not (Path.cwd() / "x.npz").exists()
     assert code == 2
     assert message in capsys.readouterr().err
     assert not run_dir.exists(), "nothing may be written for bad input"
@@ -95,3 +101,11 @@ def test_same_seed_same_training(tmp_path):
     assert rows_a.shape == rows_b.shape and len(rows_a) >= 2
     assert np.array_equal(rows_a, rows_b, equal_nan=True)
     assert a.final_eval == b.final_eval
+
+
+def test_set_overrides_config_fields():
+    from her_lab.cli import _apply_overrides
+    from her_lab.config import her_preset
+
+    cfg = _apply_overrides(her_preset("FetchPush-v4"), ["polyak=0.8", "normalize=false", "hidden_sizes=64,64"])
+    assert cfg.polyak == 0.8 and cfg.normalize is False and cfg.hidden_sizes == (64, 64)
