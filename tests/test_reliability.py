@@ -1,0 +1,88 @@
+"""Fault injection: kill training at random moments, damage checkpoints, and check nothing is lost."""
+
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from her_lab import runs
+
+TINY = ["--epochs", "4", "--cycles", "2", "--workers", "1", "--set", "n_batches=5", "--set", "batch_size=64",
+        "--set", "test_episodes=2", "--no-progress"]
+
+
+def start(run_dir: Path, resume: bool) -> subprocess.Popen:
+    args = [sys.executable, "-m", "her_lab.cli", "train", "FetchReach-v4", "--seed", "4", "--run-dir", str(run_dir),
+            *TINY, *(["--resume"] if resume else [])]
+    return subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+
+
+@pytest.mark.slow
+def test_sigkill_at_random_moments_then_resume(tmp_path):
+    run_dir = tmp_path / "run"
+    rng = random.Random(7)
+    kills = 0
+    for _ in range(3):
+        proc = start(run_dir, resume=(run_dir / runs.CHECKPOINT).exists())
+        time.sleep(rng.uniform(3.0, 9.0))
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGKILL)
+            kills += 1
+        proc.wait(timeout=60)
+        if (run_dir / runs.CHECKPOINT).exists():
+            runs.load_checkpoint(run_dir / runs.CHECKPOINT)  # always loadable after a kill
+            rows = runs.read_metrics(run_dir / runs.METRICS)
+            assert [r["epoch"] for r in rows] == list(range(1, len(rows) + 1)), "no partial or repeated rows"
+    assert kills >= 1
+    proc = start(run_dir, resume=(run_dir / runs.CHECKPOINT).exists())  # finish the run
+    _, err = proc.communicate(timeout=300)
+    assert proc.returncode == 0, err
+    rows = runs.read_metrics(run_dir / runs.METRICS)
+    assert [int(r["epoch"]) for r in rows] == [1, 2, 3, 4]
+    ckpt = runs.load_checkpoint(run_dir / runs.CHECKPOINT, "FetchReach-v4")
+    assert ckpt["progress"]["epoch"] == 4 and len(ckpt["metrics"]) == 4
+    assert not list(run_dir.glob("*.tmp")), "a clean finish leaves no temporary files"
+
+
+def test_bit_flipped_checkpoint_is_a_clear_error(tmp_path):
+    from her_lab.config import her_preset
+    from her_lab.train_her import train_her
+
+    cfg = her_preset("FetchReach-v4").replace(epochs=1, cycles=1, episodes_per_cycle=1, workers=1, n_batches=2,
+                                               batch_size=32, test_episodes=1)
+    train_her("FetchReach-v4", cfg, seed=0, run_dir=tmp_path, progress=False)
+    data = bytearray((tmp_path / runs.CHECKPOINT).read_bytes())
+    flipped = 0
+    for offset in range(0, len(data), max(1, len(data) // 64)):
+        data[offset] ^= 0xFF
+        flipped += 1
+    bad = tmp_path / "flipped.pt"
+    bad.write_bytes(bytes(data))
+    with pytest.raises(runs.CheckpointError):
+        runs.load_checkpoint(bad)
+    assert flipped > 10
+    empty = tmp_path / "empty.pt"
+    empty.write_bytes(b"")
+    with pytest.raises(runs.CheckpointError, match="corrupt or truncated"):
+        runs.load_checkpoint(empty)
+
+
+def test_sigint_leaves_a_usable_run(tmp_path):
+    run_dir = tmp_path / "run"
+    proc = start(run_dir, resume=False)
+    deadline = time.time() + 120
+    while not (run_dir / runs.CHECKPOINT).exists() and time.time() < deadline:
+        time.sleep(0.5)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode in (0, 130), err
+    if proc.returncode == 130:
+        assert "continue with --resume" in err
+        assert "Traceback" not in err
+    runs.load_checkpoint(run_dir / runs.CHECKPOINT)
+    assert os.path.getsize(run_dir / runs.METRICS) > 0
