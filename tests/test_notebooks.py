@@ -16,7 +16,8 @@ import numpy as np
 import pytest
 import torch
 
-from her_lab import course
+from her_lab import course, sample_her_batch
+from her_lab.her import HERBatch
 
 ROOT = Path(__file__).resolve().parent.parent
 NOTEBOOKS = sorted((ROOT / "notebooks").glob("[0-9][0-9]_*.ipynb"))
@@ -56,6 +57,43 @@ def _episode_strategy(t, horizon, rng):
     return rng.integers(0, horizon + 1, size=len(t))
 
 
+def _relabel(buffer, batch_size, k, reward_fn, rng, steps="future", reward_of="next", keep_share=None):
+    """A hand-written 'future' sampler with one switchable mistake, for check_her_batch."""
+    T = buffer.horizon
+    ep = rng.integers(0, buffer.n_episodes, size=batch_size)
+    t = rng.integers(0, T, size=batch_size)
+    goal = buffer.g[ep, t].copy()
+    relabelled = rng.random(batch_size) < (k / (1 + k) if keep_share is None else 1 - keep_share)
+    j = {"future": lambda: rng.integers(t + 1, T + 1), "past": lambda: rng.integers(0, t + 1),
+         "episode": lambda: rng.integers(0, T + 1, size=batch_size)}[steps]()
+    goal[relabelled] = buffer.ag[ep[relabelled], j[relabelled]]
+    achieved = buffer.ag[ep, t + 1] if reward_of != "current" else buffer.ag[ep, t]
+    reward = reward_fn(achieved, buffer.g[ep, t] if reward_of == "original" else goal, None).astype(np.float32)
+    return HERBatch(obs=buffer.obs[ep, t], act=buffer.act[ep, t], goal=goal, next_obs=buffer.obs[ep, t + 1],
+                    next_ag=buffer.ag[ep, t + 1], reward=reward, episode=ep, t=t, relabelled=relabelled,
+                    goal_episode=np.where(relabelled, ep, -1), goal_step=np.where(relabelled, j, -1))
+
+
+def _relabel_ok(buffer, batch_size, k, reward_fn, rng):
+    return _relabel(buffer, batch_size, k, reward_fn, rng)
+
+
+def _relabel_reward_from_ag_t(buffer, batch_size, k, reward_fn, rng):
+    return _relabel(buffer, batch_size, k, reward_fn, rng, reward_of="current")
+
+
+def _relabel_reward_of_original_goal(buffer, batch_size, k, reward_fn, rng):
+    return _relabel(buffer, batch_size, k, reward_fn, rng, reward_of="original")
+
+
+def _relabel_from_the_past(buffer, batch_size, k, reward_fn, rng):
+    return _relabel(buffer, batch_size, k, reward_fn, rng, steps="past")
+
+
+def _relabel_swapped_probability(buffer, batch_size, k, reward_fn, rng):
+    return _relabel(buffer, batch_size, k, reward_fn, rng, keep_share=k / (1 + k))
+
+
 CASES = [
     (course.check_soft_update, _soft_update_ok, True),
     (course.check_soft_update, _soft_update_swapped, False),
@@ -65,6 +103,13 @@ CASES = [
     (course.check_critic_targets, lambda r, q, g, d: (r + g * (1 - d) * q).numpy(), True),
     (course.check_critic_targets, lambda r, q, g, d: r + g * q, False),
     (course.check_critic_targets, lambda r, q, g, d: r + g * d * q, False),
+    (course.check_clipped_targets, lambda r, q, g: (r + g * q).clamp(-1 / (1 - g), 0), True),
+    (course.check_clipped_targets, lambda r, q, g: np.clip((r + g * q).numpy(), -1 / (1 - g), 0), True),
+    (course.check_clipped_targets, lambda r, q, g: r + g * q, False),
+    (course.check_clipped_targets, lambda r, q, g: r + g * q.clamp(-1 / (1 - g), 0), False),
+    (course.check_clipped_targets, lambda r, q, g: (r + g * q).clamp(max=0), False),
+    (course.check_clipped_targets, lambda r, q, g: (r + g * q).clamp(-50, 0), False),
+    (course.check_clipped_targets, _not_written, False),
     (course.check_future_strategy, lambda t, horizon, rng: rng.integers(t + 1, horizon + 1), True),
     (course.check_future_strategy,
      lambda t, horizon, rng: t + 1 + (rng.random(len(t)) * (horizon - t)).astype(int), True),
@@ -82,6 +127,15 @@ CASES = [
     (course.check_normalize,
      lambda x, seen, eps, clip: np.clip((x - seen.mean(0)) / np.maximum(seen.std(0, ddof=1), eps), -clip, clip),
      False),
+    (course.check_her_batch, lambda b, n, k, fn, rng: sample_her_batch(b, n, "future", k, fn, rng), True),
+    (course.check_her_batch, _relabel_ok, True),
+    (course.check_her_batch, _relabel_reward_from_ag_t, False),
+    (course.check_her_batch, _relabel_reward_of_original_goal, False),
+    (course.check_her_batch, _relabel_from_the_past, False),
+    (course.check_her_batch, _relabel_swapped_probability, False),
+    (course.check_her_batch, lambda b, n, k, fn, rng: sample_her_batch(b, n, "final", k, fn, rng), False),
+    (course.check_her_batch, lambda b, n, k, fn, rng: sample_her_batch(b, n, "random", k, fn, rng), False),
+    (course.check_her_batch, _not_written, False),
 ]
 
 
@@ -101,6 +155,26 @@ def test_normalize_without_eps_is_caught(capsys):
     with np.errstate(all="ignore"):
         course.check_normalize(lambda x, seen, eps, clip: np.clip((x - seen.mean(0)) / seen.std(0), -clip, clip))
     assert capsys.readouterr().out.startswith("FAIL: ")
+
+
+@pytest.mark.parametrize("answer, hint", [
+    (_relabel_reward_from_ag_t, "NEXT achieved goal"),
+    (_relabel_reward_of_original_goal, "ORIGINAL goal"),
+    (_relabel_from_the_past, "BEFORE the transition"),
+    (_relabel_swapped_probability, "swapped"),
+    (lambda b, n, k, fn, rng: sample_her_batch(b, n, "random", k, fn, rng), "OTHER episodes"),
+])
+def test_her_batch_check_names_the_mistake(answer, hint, capsys):
+    course.check_her_batch(answer)
+    out = capsys.readouterr().out
+    assert out.startswith("FAIL: ") and hint in out, out
+
+
+def test_clipped_targets_check_names_the_mistake(capsys):
+    course.check_clipped_targets(lambda r, q, g: r + g * q.clamp(-1 / (1 - g), 0))
+    assert "clipped Q' instead of y" in capsys.readouterr().out
+    course.check_clipped_targets(lambda r, q, g: (r + g * q).clamp(-50, 0))
+    assert "must follow gamma" in capsys.readouterr().out
 
 
 def test_find_asset_falls_back_to_the_checkout(tmp_path, monkeypatch):
