@@ -146,7 +146,7 @@ def make_vector_env(
         def thunk() -> gym.Env:
             import torch
 
-            if num_envs > 1:  # a worker process: Ctrl+C is the parent's to handle
+            if os.getpid() != parent_pid:  # a worker process: Ctrl+C is the parent's to handle
                 signal.signal(signal.SIGINT, signal.SIG_IGN)
             torch.set_num_threads(1)
             env = make_env(env_id)
@@ -157,6 +157,7 @@ def make_vector_env(
 
         return thunk
 
+    parent_pid = os.getpid()  # AsyncVectorEnv also calls one factory in this process
     fns = [factory(i) for i in range(num_envs)]
     mode = gym.vector.AutoresetMode.DISABLED
     if num_envs == 1:

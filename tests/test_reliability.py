@@ -12,8 +12,9 @@ import pytest
 
 from her_lab import runs
 
-TINY = ["--epochs", "4", "--cycles", "2", "--workers", "1", "--set", "n_batches=5", "--set", "batch_size=64",
-        "--set", "test_episodes=2", "--no-progress"]
+SMALL = ["--cycles", "2", "--set", "n_batches=5", "--set", "batch_size=64", "--set", "test_episodes=2",
+         "--no-progress"]
+TINY = ["--epochs", "4", "--workers", "1", *SMALL]
 
 
 def start(run_dir: Path, resume: bool) -> subprocess.Popen:
@@ -72,17 +73,20 @@ def test_bit_flipped_checkpoint_is_a_clear_error(tmp_path):
         runs.load_checkpoint(empty)
 
 
-def test_sigint_leaves_a_usable_run(tmp_path):
+@pytest.mark.parametrize("workers", ["1", "2"])
+def test_sigint_leaves_a_usable_run(tmp_path, workers):
+    """Ctrl+C reaches the trainer (not only its env workers) and stops it cleanly."""
     run_dir = tmp_path / "run"
-    proc = start(run_dir, resume=False)
+    args = [sys.executable, "-m", "her_lab.cli", "train", "FetchReach-v4", "--seed", "4", "--run-dir", str(run_dir),
+            "--epochs", "50", "--workers", workers, *SMALL]
+    proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 120
     while not (run_dir / runs.CHECKPOINT).exists() and time.time() < deadline:
         time.sleep(0.5)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
-    assert proc.returncode in (0, 130), err
-    if proc.returncode == 130:
-        assert "continue with --resume" in err
-        assert "Traceback" not in err
+    assert proc.returncode == 130, err  # 50 epochs: it cannot have finished by itself
+    assert "continue with --resume" in err
+    assert "Traceback" not in err
     runs.load_checkpoint(run_dir / runs.CHECKPOINT)
     assert os.path.getsize(run_dir / runs.METRICS) > 0
