@@ -150,7 +150,13 @@ def _apply_overrides(cfg, assignments: list[str]):
 
 
 def cmd_train(args: argparse.Namespace) -> int:
+    import signal
+
     from her_lab import runs
+
+    # A shell starts background jobs with SIGINT ignored; restore Ctrl+C (a KeyboardInterrupt,
+    # which leaves the last checkpoint intact) so `kill -INT` stops a run cleanly there too.
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     from her_lab.envs import check_env_id, is_goal_env_id
 
     check_env_id(args.env_id)

@@ -79,7 +79,9 @@ def test_sigint_leaves_a_usable_run(tmp_path, workers):
     run_dir = tmp_path / "run"
     args = [sys.executable, "-m", "her_lab.cli", "train", "FetchReach-v4", "--seed", "4", "--run-dir", str(run_dir),
             "--epochs", "50", "--workers", workers, *SMALL]
-    proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    # SIG_IGN inherited from a backgrounded shell must not matter: the CLI restores Ctrl+C itself
+    proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
     deadline = time.time() + 120
     while not (run_dir / runs.CHECKPOINT).exists() and time.time() < deadline:
         time.sleep(0.5)
