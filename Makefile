@@ -22,7 +22,7 @@ demo: $(STAMP)
 	$(BIN)/her-lab train Pendulum-v1 --run-dir runs/demo-pendulum --force
 	$(BIN)/her-lab eval runs/demo-pendulum/checkpoint.pt --episodes 10
 	@echo "learning curve: runs/demo-pendulum/learning_curve.png"
-	$(BIN)/her-lab eval assets/checkpoints/FetchPickAndPlace-v4.pt --episodes 10 || true
+	$(BIN)/her-lab eval assets/checkpoints/FetchPickAndPlace-v4.pt --episodes 10
 
 ## make test: lint, unit + integration tests, notebooks (nbval)
 test: $(STAMP)
