@@ -191,7 +191,10 @@ HER_TUNED: dict[str, HERConfig] = {
     "FetchReach-v4": _FAST_HER.replace(
         episodes_per_cycle=4, n_batches=20, batch_size=256, cycles=5, epochs=10, random_eps=0.2
     ),
-    "FetchPush-v4": _FAST_HER.replace(epochs=60),
+    # Push has no grasped-start shortcut, so its values must propagate through the critic
+    # alone: 4 episodes per cycle (4x more target updates per env step than PickAndPlace's
+    # 16) with batches of 512. With the 16-episode recipe Push showed no learning by 280k steps.
+    "FetchPush-v4": _FAST_HER.replace(episodes_per_cycle=4, batch_size=512, cycles=40, epochs=100),
     "FetchPickAndPlace-v4": _FAST_HER.replace(epochs=200, grasped_start_prob=0.5),
 }
 
