@@ -17,7 +17,7 @@ import sys
 from pathlib import Path
 
 from her_lab import runs
-from her_lab.plots import plot_learning_curve
+from her_lab.plots import plot_run_curve
 
 ASSETS = Path(__file__).resolve().parents[1] / "assets" / "checkpoints"
 
@@ -31,15 +31,9 @@ def ship(checkpoint: Path, name: str, log: Path | None = None, dest: Path = ASSE
     runs.write_config({"algo": ckpt["algo"], "env_id": ckpt["env_id"], "seed": ckpt["seed"],
                        "command": ckpt["command"], "progress": ckpt["progress"], "config": ckpt["config"]},
                       out / runs.CONFIG)
-    if ckpt["algo"] == "her":
-        plot_learning_curve(ckpt["metrics"], out / runs.CURVE, x="env_steps", y="test_success",
-                            title=f"DDPG + HER on {ckpt['env_id']} (seed {ckpt['seed']})",
-                            ylabel="test success (20 episodes)", threshold=0.9, threshold_label="0.9")
-    else:
-        rows = [m for m in ckpt["metrics"] if m["eval_return"] == m["eval_return"]]
-        plot_learning_curve(rows, out / runs.CURVE, x="env_steps", y="eval_return",
-                            title=f"DDPG on {ckpt['env_id']} (seed {ckpt['seed']})",
-                            ylabel="evaluation return (10 episodes)", threshold=-200, threshold_label="-200")
+    algo_name = "DDPG + HER" if ckpt["algo"] == "her" else "DDPG"
+    plot_run_curve(ckpt["algo"], ckpt["metrics"], out / runs.CURVE,
+                   f"{algo_name} on {ckpt['env_id']} (seed {ckpt['seed']})")
     if log is not None:
         text = log.read_text(errors="replace")
         text = re.sub(r"[^\n]*\r", "", text)  # keep only the final state of each progress-bar line

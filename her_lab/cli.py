@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import shlex
 import sys
 from collections.abc import Sequence
@@ -253,7 +252,6 @@ def cmd_view(args: argparse.Namespace) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    os.environ.setdefault("MUJOCO_GL", "egl")
     from her_lab.envs import EnvError
     from her_lab.record import RecordingError
     from her_lab.runs import CheckpointError, RunDirError

@@ -55,7 +55,6 @@ def check_mujoco_version(version: str | None = None) -> None:
 
 
 def _register_robotics() -> None:
-    os.environ.setdefault("MUJOCO_GL", "egl")
     check_mujoco_version()
     try:
         import gymnasium_robotics

@@ -18,14 +18,14 @@ def evaluate_checkpoint(path: Path, episodes: int = 10, seed: int = 0, workers: 
         result = evaluate_ddpg(agent, env, episodes, seed)
         env.close()
         return {"env_id": ckpt["env_id"], "algo": "ddpg", **result}
-    from her_lab.envs import env_dims, make_env, make_vector_env
+    import gymnasium as gym
+
+    from her_lab.envs import make_vector_env
     from her_lab.rollout import evaluate_goal_policy
     from her_lab.train_her import load_goal_agent
 
     agent = load_goal_agent(ckpt)
-    probe = make_env(ckpt["env_id"])
-    horizon = env_dims(probe)["horizon"]
-    probe.close()
+    horizon = gym.spec(ckpt["env_id"]).max_episode_steps  # registered by load_goal_agent's make_env
     envs = make_vector_env(ckpt["env_id"], min(workers, episodes), seed)
     try:
         result = evaluate_goal_policy(envs, lambda o, g: agent.act(o, g), horizon, episodes, seed)

@@ -40,6 +40,20 @@ def plot_learning_curve(rows: Sequence[dict[str, Any]], path: Path | None = None
     return fig
 
 
+RUN_CURVES = {
+    # algo: (metric, y label, threshold line) of the learning curve every run dir carries
+    "her": ("test_success", "test success (20 episodes)", 0.9),
+    "ddpg": ("eval_return", "evaluation return (10 episodes)", -200.0),
+}
+
+
+def plot_run_curve(algo: str, metrics: Sequence[dict[str, Any]], path: Path | None, title: str) -> Figure:
+    """The learning curve of a training run ("her" or "ddpg") against env steps."""
+    y, ylabel, threshold = RUN_CURVES[algo]
+    return plot_learning_curve(metrics, path, x="env_steps", y=y, title=title, ylabel=ylabel,
+                               threshold=threshold, threshold_label=f"{threshold:g}")
+
+
 def plot_curves(curves: dict[str, tuple[Sequence[float], Sequence[float]]], path: Path | None = None, *,
                 xlabel: str, ylabel: str, title: str, dpi: int = 100) -> Figure:
     """Several labelled curves on one axis (ablations)."""

@@ -152,7 +152,7 @@ def _row(step: int, episode: int, ep_return: float | None, eval_return: float | 
 
 def save_ddpg_run(run_dir: Path, env_id: str, cfg: DDPGConfig, env: gym.Env, agent: DDPG,
                   metrics: list[dict[str, Any]], seed: int, command: str, step: int) -> None:
-    from her_lab.plots import plot_learning_curve
+    from her_lab.plots import plot_run_curve
 
     shapes = {"obs_dim": int(env.observation_space.shape[0]), "act_dim": int(env.action_space.shape[0])}
     ckpt = runs.make_checkpoint(algo="ddpg", env_id=env_id, config=config_to_dict(cfg), shapes=shapes,
@@ -160,9 +160,7 @@ def save_ddpg_run(run_dir: Path, env_id: str, cfg: DDPGConfig, env: gym.Env, age
                                 metrics=metrics, seed=seed, command=command)
     runs.atomic_torch_save(ckpt, run_dir / runs.CHECKPOINT)
     runs.write_metrics(metrics, run_dir / runs.METRICS)
-    plot_learning_curve([m for m in metrics if m["eval_return"] == m["eval_return"]], run_dir / runs.CURVE,
-                        x="env_steps", y="eval_return", title=f"DDPG on {env_id}",
-                        ylabel="evaluation return (10 episodes)", threshold=-200, threshold_label="-200")
+    plot_run_curve("ddpg", metrics, run_dir / runs.CURVE, f"DDPG on {env_id}")
 
 
 def load_ddpg_agent(checkpoint: dict[str, Any], device: str = "cpu") -> tuple[DDPG, gym.Env]:

@@ -27,7 +27,7 @@ from her_lab.config import HERConfig, config_from_dict, config_to_dict
 from her_lab.envs import check_goal_env, close_quietly, env_dims, make_env, make_vector_env, reward_function
 from her_lab.goal_agent import GoalAgent
 from her_lab.her import sample_her_batch
-from her_lab.plots import plot_learning_curve
+from her_lab.plots import plot_run_curve
 from her_lab.rollout import collect_goal_episodes, concat_episodes, evaluate_goal_policy
 
 TEST_SEED_OFFSET = 10_000_000
@@ -49,12 +49,21 @@ def _check_finite(values: dict[str, float], where: str) -> None:
 
 
 def agent_for_env(cfg: HERConfig, env_id: str, device: str = "cpu") -> tuple[GoalAgent, dict[str, int]]:
-    env = make_env(env_id)
-    check_goal_env(env)
-    dims = env_dims(env)
-    agent = GoalAgent(cfg, dims["obs_dim"], dims["goal_dim"], env.action_space.low, env.action_space.high, device)
-    env.close()
+    """A fresh GoalAgent sized for ``env_id`` and the env's dims (obs, goal, act, horizon)."""
+    agent, dims, _ = _agent_dims_reward(cfg, env_id, device)
     return agent, dims
+
+
+def _agent_dims_reward(cfg: HERConfig, env_id: str, device: str) -> tuple[GoalAgent, dict[str, int], Any]:
+    env = make_env(env_id)
+    try:
+        check_goal_env(env)
+        dims = env_dims(env)
+        agent = GoalAgent(cfg, dims["obs_dim"], dims["goal_dim"], env.action_space.low, env.action_space.high,
+                          device)
+        return agent, dims, reward_function(env)  # compute_reward is pure: usable after close
+    finally:
+        env.close()
 
 
 def load_goal_agent(checkpoint: dict[str, Any], device: str = "cpu") -> GoalAgent:
@@ -89,10 +98,9 @@ def train_her(
     torch.set_num_threads(cfg.torch_threads)
     torch.manual_seed(seed)
     rng = np.random.default_rng(seed)
-    agent, dims = agent_for_env(cfg, env_id, device)
+    agent, dims, reward_fn = _agent_dims_reward(cfg, env_id, device)
     T = dims["horizon"]
     buffer = EpisodeBuffer(dims["obs_dim"], dims["goal_dim"], dims["act_dim"], T, cfg.buffer_size)
-    reward_fn = reward_function(make_env(env_id))
     metrics: list[dict[str, Any]] = []
     start_epoch, env_steps, wall_offset = 0, 0, 0.0
 
@@ -231,9 +239,7 @@ def save_her_run(run_dir: Path, env_id: str, cfg: HERConfig, dims: dict[str, int
         metrics=metrics, seed=seed, command=command)
     runs.atomic_torch_save(ckpt, run_dir / runs.CHECKPOINT)
     runs.write_metrics(metrics, run_dir / runs.METRICS)
-    plot_learning_curve(metrics, run_dir / runs.CURVE, x="env_steps", y="test_success",
-                        title=f"DDPG + HER ({cfg.strategy}, k={cfg.k}) on {env_id}",
-                        ylabel="test success rate", threshold=0.9, threshold_label="0.9")
+    plot_run_curve("her", metrics, run_dir / runs.CURVE, f"DDPG + HER ({cfg.strategy}, k={cfg.k}) on {env_id}")
 
 
 def summary_json(metrics: list[dict[str, Any]]) -> str:
