@@ -246,6 +246,8 @@ def cmd_view(args: argparse.Namespace) -> int:
             print(f"wrote {export_video(rec, args.export_video, episode=args.episode)}")
         return 0
     viewer = ReplayViewer(rec, agent=agent, port=args.port, host=args.host).start()
+    if Path(args.source).suffix == ".npz":
+        viewer.watch(args.source)  # re-record to the same file and the browser follows
     print(f"her_lab viewer: {viewer.url}  ({rec.n_episodes} episodes of {rec.env_id}; Ctrl+C to stop)", flush=True)
     viewer.serve_forever()
     return 0
@@ -254,7 +256,7 @@ def cmd_view(args: argparse.Namespace) -> int:
 def main(argv: Sequence[str] | None = None) -> int:
     from her_lab.envs import EnvError
     from her_lab.record import RecordingError
-    from her_lab.runs import CheckpointError, RunDirError
+    from her_lab.runs import CheckpointError, RunDirError, TrainingInterrupted
 
     args = build_parser().parse_args(argv)
     handlers = {"train": cmd_train, "eval": cmd_eval, "record": cmd_record, "view": cmd_view}
@@ -266,8 +268,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except FloatingPointError as err:
         print(f"her-lab {args.command}: training diverged: {err}", file=sys.stderr)
         return 3
+    except TrainingInterrupted as stop:
+        print(f"her-lab {args.command}: {stop}", file=sys.stderr)
+        return 130
     except KeyboardInterrupt:
-        print("interrupted; the last checkpoint is intact (continue with --resume)", file=sys.stderr)
+        print("interrupted; any checkpoint written before is intact", file=sys.stderr)
         return 130
 
 

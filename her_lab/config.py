@@ -78,6 +78,9 @@ class HERConfig:
     """Discount; critic targets are clipped to [-1/(1-gamma), 0]."""
     polyak: float = 0.95
     """Target update theta' <- polyak * theta' + (1 - polyak) * theta, once per cycle."""
+    target_update_every: int = 0
+    """0: update the targets once per cycle (the HER paper); n > 0: after every n-th
+    optimisation step instead (Stable-Baselines3 style), with the same ``polyak``."""
     batch_size: int = 256
     buffer_size: int = 1_000_000
     """Episode buffer capacity, in transitions (episodes x T)."""

@@ -9,6 +9,7 @@ from __future__ import annotations
 import os
 import signal
 from collections.abc import Callable
+from types import ModuleType
 from typing import Any
 
 import gymnasium as gym
@@ -40,12 +41,39 @@ def check_env_id(env_id: str) -> None:
         )
 
 
+def import_mujoco() -> ModuleType:
+    """``import mujoco``, with the failures of its GL backend choice turned into EnvError.
+
+    MuJoCo loads the GL library named by MUJOCO_GL (her_lab defaults it to egl) when it
+    is first imported, so a missing libEGL or libOSMesa breaks even training.
+    """
+    gl = os.environ.get("MUJOCO_GL", "")
+    try:
+        import mujoco
+    except ImportError as err:
+        if err.name == "mujoco":
+            raise EnvError("mujoco is not installed. Fix: pip install 'mujoco>=3.6,<3.12'") from err
+        raise EnvError(_gl_library_message(gl, err)) from err
+    except RuntimeError as err:
+        if "MUJOCO_GL" in str(err):
+            raise EnvError(f"MUJOCO_GL={gl!r} is not a backend MuJoCo knows. "
+                           "Fix: export MUJOCO_GL=egl (or osmesa; disable when no images are needed)") from err
+        raise EnvError(_gl_library_message(gl, err)) from err
+    except AttributeError as err:  # PyOpenGL found no library for the platform
+        raise EnvError(_gl_library_message(gl, err)) from err
+    return mujoco
+
+
+def _gl_library_message(gl: str, err: BaseException) -> str:
+    return (f"MuJoCo could not load the {gl or 'default'} GL library that MUJOCO_GL asks for "
+            f"({type(err).__name__}: {err}). Fix: apt-get install libegl1 (egl) or libosmesa6 (osmesa), "
+            "or export MUJOCO_GL=disable when no images are needed")
+
+
 def check_mujoco_version(version: str | None = None) -> None:
     """Refuse mujoco >= 3.12, whose pybind11 enums break gymnasium-robotics' Fetch envs."""
     if version is None:
-        import mujoco
-
-        version = mujoco.__version__
+        version = import_mujoco().__version__
     major, minor = (int(p) for p in version.split(".")[:2])
     if (major, minor) >= MUJOCO_MAX_EXCLUSIVE:
         raise EnvError(

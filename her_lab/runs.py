@@ -21,7 +21,9 @@ from her_lab import __version__
 
 FORMAT_VERSION = 1
 CHECKPOINT = "checkpoint.pt"
-RESUME_STATE = "resume_state.pt"
+INTERRUPTED = "interrupted.pt"
+RESUME_STATE = "resume_state-{epoch:04d}.pt"
+"""Replay buffer and RNG states after an epoch; checkpoint.pt names the one that matches it."""
 METRICS = "metrics.csv"
 CONFIG = "config.json"
 CURVE = "learning_curve.png"
@@ -33,6 +35,22 @@ class CheckpointError(ValueError):
 
 class RunDirError(ValueError):
     """A run directory that cannot be used as asked."""
+
+
+class TrainingInterrupted(KeyboardInterrupt):
+    """Ctrl+C during training, raised after the agent of that moment was saved.
+
+    ``saved`` is the ``interrupted.pt`` written (None without a run directory);
+    ``next_step`` says how to go on (for HER: resume from the last completed epoch).
+    """
+
+    def __init__(self, saved: Path | None, next_step: str) -> None:
+        super().__init__(saved, next_step)
+        self.saved, self.next_step = saved, next_step
+
+    def __str__(self) -> str:
+        where = f"saved the agent as it was to {self.saved} (eval/record/view load it); " if self.saved else ""
+        return f"interrupted: {where}{self.next_step}"
 
 
 def prepare_run_dir(run_dir: Path, resume: bool, force: bool = False) -> None:
@@ -48,8 +66,10 @@ def prepare_run_dir(run_dir: Path, resume: bool, force: bool = False) -> None:
             "--force to overwrite it, or choose another --run-dir"
         )
     run_dir.mkdir(parents=True, exist_ok=True)
-    for name in (CHECKPOINT, RESUME_STATE, METRICS, CONFIG, CURVE):
+    for name in (CHECKPOINT, INTERRUPTED, METRICS, CONFIG, CURVE):
         (run_dir / name).unlink(missing_ok=True)
+    for stale in run_dir.glob("resume_state*.pt"):
+        stale.unlink()
 
 
 def atomic_torch_save(obj: Any, path: Path) -> None:

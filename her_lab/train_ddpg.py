@@ -102,41 +102,51 @@ def train_ddpg(env_id: str, cfg: DDPGConfig, seed: int = 0, run_dir: Path | None
     t0 = time.perf_counter()
     bar = tqdm(range(1, cfg.total_steps + 1), disable=not progress, desc=f"DDPG {env_id}",
                unit="step", file=sys.stdout, dynamic_ncols=True, mininterval=0.5)
-    for step in bar:
-        # Select a_t = mu(s_t) + N_t (pure exploration before learning starts).
-        if step <= cfg.learning_starts:
-            act = env.action_space.sample()
-        else:
-            act = np.clip(agent.act(obs) + half_range * noise(), low, high).astype(np.float32)
-        next_obs, reward, terminated, truncated, _ = env.step(act)
-        # Only a real termination cuts the return; a time limit (truncated) does not.
-        buffer.add(obs, act, float(reward), next_obs, terminated)
-        obs = next_obs
-        episode_return += float(reward)
-        if step > cfg.learning_starts:
-            for _ in range(cfg.updates_per_step):
-                recent = agent.update(to_tensors(buffer.sample(cfg.batch_size, rng), agent.device))
-                agent.update_targets(cfg.tau)
-            if not np.isfinite(recent["critic_loss"]) or not np.isfinite(recent["actor_loss"]):
-                raise FloatingPointError(f"loss became NaN or inf at step {step}; lower the learning rates")
-        if terminated or truncated:
-            episode += 1
-            last_return = episode_return
-            metrics.append(_row(step, episode, last_return, None, recent, t0))
-            obs, _ = env.reset()
-            noise.reset()  # a fresh random process N for each episode
-            episode_return = 0.0
-        if step % cfg.eval_every == 0 or step == cfg.total_steps:
-            ev = evaluate_ddpg(agent, eval_env, cfg.eval_episodes, EVAL_SEED_OFFSET + seed)
-            metrics.append(_row(step, episode, None, ev["mean_return"], recent, t0))
-            bar.set_postfix(eval_return=f"{ev['mean_return']:.0f}", last_return=f"{last_return:.0f}",
-                            critic_loss=f"{recent.get('critic_loss', float('nan')):.3f}")
-            if run_dir is not None:
-                save_ddpg_run(Path(run_dir), env_id, cfg, env, agent, metrics, seed, command, step)
-    bar.close()
-    final = evaluate_ddpg(agent, eval_env, cfg.eval_episodes, EVAL_SEED_OFFSET + seed)
-    env.close()
-    eval_env.close()
+    step = 0
+    try:
+        for step in bar:
+            # Select a_t = mu(s_t) + N_t (pure exploration before learning starts).
+            if step <= cfg.learning_starts:
+                act = env.action_space.sample()
+            else:
+                act = np.clip(agent.act(obs) + half_range * noise(), low, high).astype(np.float32)
+            next_obs, reward, terminated, truncated, _ = env.step(act)
+            # Only a real termination cuts the return; a time limit (truncated) does not.
+            buffer.add(obs, act, float(reward), next_obs, terminated)
+            obs = next_obs
+            episode_return += float(reward)
+            if step > cfg.learning_starts:
+                for _ in range(cfg.updates_per_step):
+                    recent = agent.update(to_tensors(buffer.sample(cfg.batch_size, rng), agent.device))
+                    agent.update_targets(cfg.tau)
+                if not np.isfinite(recent["critic_loss"]) or not np.isfinite(recent["actor_loss"]):
+                    raise FloatingPointError(f"loss became NaN or inf at step {step}; lower the learning rates")
+            if terminated or truncated:
+                episode += 1
+                last_return = episode_return
+                metrics.append(_row(step, episode, last_return, None, recent, t0))
+                obs, _ = env.reset()
+                noise.reset()  # a fresh random process N for each episode
+                episode_return = 0.0
+            if step % cfg.eval_every == 0 or step == cfg.total_steps:
+                ev = evaluate_ddpg(agent, eval_env, cfg.eval_episodes, EVAL_SEED_OFFSET + seed)
+                metrics.append(_row(step, episode, None, ev["mean_return"], recent, t0))
+                bar.set_postfix(eval_return=f"{ev['mean_return']:.0f}", last_return=f"{last_return:.0f}",
+                                critic_loss=f"{recent.get('critic_loss', float('nan')):.3f}")
+                if run_dir is not None:
+                    save_ddpg_run(Path(run_dir), env_id, cfg, env, agent, metrics, seed, command, step)
+        final = evaluate_ddpg(agent, eval_env, cfg.eval_episodes, EVAL_SEED_OFFSET + seed)
+    except KeyboardInterrupt:
+        # Ctrl+C: keep the agent of this moment; a DDPG run is short and restarts from scratch.
+        saved = None
+        if run_dir is not None:
+            saved = Path(run_dir) / runs.INTERRUPTED
+            save_ddpg_run(Path(run_dir), env_id, cfg, env, agent, metrics, seed, command, step, runs.INTERRUPTED)
+        raise runs.TrainingInterrupted(saved, "DDPG runs do not resume: start again (they take minutes)") from None
+    finally:
+        bar.close()
+        env.close()
+        eval_env.close()
     return DDPGRun(agent, metrics, final, run_dir)
 
 
@@ -151,14 +161,15 @@ def _row(step: int, episode: int, ep_return: float | None, eval_return: float | 
 
 
 def save_ddpg_run(run_dir: Path, env_id: str, cfg: DDPGConfig, env: gym.Env, agent: DDPG,
-                  metrics: list[dict[str, Any]], seed: int, command: str, step: int) -> None:
+                  metrics: list[dict[str, Any]], seed: int, command: str, step: int,
+                  checkpoint_name: str = runs.CHECKPOINT) -> None:
     from her_lab.plots import plot_run_curve
 
     shapes = {"obs_dim": int(env.observation_space.shape[0]), "act_dim": int(env.action_space.shape[0])}
     ckpt = runs.make_checkpoint(algo="ddpg", env_id=env_id, config=config_to_dict(cfg), shapes=shapes,
                                 agent_state=agent.state_dict(), progress={"env_steps": step},
                                 metrics=metrics, seed=seed, command=command)
-    runs.atomic_torch_save(ckpt, run_dir / runs.CHECKPOINT)
+    runs.atomic_torch_save(ckpt, run_dir / checkpoint_name)
     runs.write_metrics(metrics, run_dir / runs.METRICS)
     plot_run_curve("ddpg", metrics, run_dir / runs.CURVE, f"DDPG on {env_id}")
 

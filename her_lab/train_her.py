@@ -121,6 +121,7 @@ def train_her(
     def deterministic(o: np.ndarray, g: np.ndarray) -> np.ndarray:
         return agent.act(o, g)
 
+    epoch, cycle = start_epoch, 0
     try:
         for epoch in range(start_epoch, cfg.epochs):
             losses: list[dict[str, float]] = []
@@ -147,6 +148,19 @@ def train_her(
             if run_dir is not None:
                 save_her_run(run_dir, env_id, cfg, dims, agent, buffer, rng, metrics, seed, command,
                              epoch + 1, env_steps, row["wall_time"])
+    except KeyboardInterrupt:
+        # Ctrl+C: keep the agent of this moment (for eval/record/view) beside checkpoint.pt,
+        # which stays the last completed epoch that --resume continues from.
+        saved = None
+        if run_dir is not None:
+            saved = run_dir / runs.INTERRUPTED
+            progress_now = {"epoch": len(metrics), "env_steps": env_steps, "wall_time": time.perf_counter() - t0,
+                            "interrupted_in_epoch": epoch + 1, "interrupted_in_cycle": cycle + 1}
+            runs.atomic_torch_save(_her_checkpoint(env_id, cfg, dims, agent, metrics, seed, command, progress_now),
+                                   saved)
+        raise runs.TrainingInterrupted(
+            saved, f"--resume continues from epoch {len(metrics)}, the last completed one ({runs.CHECKPOINT})"
+        ) from None
     finally:
         bar.close()
         close_quietly(train_envs)
@@ -174,10 +188,13 @@ def run_cycle(agent: GoalAgent, cfg: HERConfig, envs: Any, buffer: EpisodeBuffer
     # "for t = 1, N: sample a minibatch B from R; perform one step of optimization".
     terminal_step = horizon - 1 if cfg.terminal_on_timeout else None
     losses = []
-    for _ in range(cfg.n_batches):
+    for step in range(1, cfg.n_batches + 1):
         batch = sample_her_batch(buffer, cfg.batch_size, cfg.strategy, cfg.k, reward_fn, rng)
         losses.append(agent.learn(batch, terminal_step))
-    agent.update_targets()  # polyak-averaged targets, once per cycle
+        if cfg.target_update_every and step % cfg.target_update_every == 0:
+            agent.update_targets()  # polyak-averaged targets after every n-th step
+    if not cfg.target_update_every:
+        agent.update_targets()  # polyak-averaged targets, once per cycle (Figure 1.2)
     return losses, episodes["success"].tolist()
 
 
@@ -198,7 +215,7 @@ def _epoch_row(epoch: int, env_steps: int, buffer: EpisodeBuffer, agent: GoalAge
 
 def _restore(run_dir: Path, env_id: str, cfg: HERConfig, seed: int, agent: GoalAgent, buffer: EpisodeBuffer,
              rng: np.random.Generator) -> tuple[list[dict[str, Any]], int, int, float, np.random.Generator]:
-    """Load checkpoint.pt (and resume_state.pt, if there) into agent, buffer and rng."""
+    """Load checkpoint.pt (and the resume state it names, if there) into agent, buffer and rng."""
     ckpt = runs.load_checkpoint(run_dir / runs.CHECKPOINT, env_id)
     saved_cfg = config_from_dict("her", ckpt["config"])
     if saved_cfg.replace(epochs=cfg.epochs) != cfg:
@@ -210,18 +227,16 @@ def _restore(run_dir: Path, env_id: str, cfg: HERConfig, seed: int, agent: GoalA
     metrics = list(ckpt["metrics"])
     progress = ckpt["progress"]
     start_epoch = int(progress["epoch"])
-    state_path = run_dir / runs.RESUME_STATE
-    if state_path.exists():
-        state = torch.load(state_path, map_location="cpu", weights_only=False)
-        if int(state["epoch"]) != start_epoch:
-            raise runs.CheckpointError("resume_state.pt does not match checkpoint.pt; cannot resume")
+    state_path = run_dir / progress.get("resume_state", "resume_state.pt")  # (the name before v0.2)
+    state = torch.load(state_path, map_location="cpu", weights_only=False) if state_path.exists() else None
+    if state is not None and int(state["epoch"]) == start_epoch:
         buffer.load_state_dict(state["buffer"])
         rng.bit_generator.state = state["rng"]
         torch.set_rng_state(state["torch_rng"])
     else:  # e.g. a shipped checkpoint.pt copied into a fresh run directory
-        print(f"note: no {runs.RESUME_STATE} in {run_dir}: resuming weights, normalisers and "
-              "metrics with an empty replay buffer (the run will not match an uninterrupted one)",
-              file=sys.stderr)
+        print(f"note: no replay buffer state for epoch {start_epoch} in {run_dir}: resuming weights, "
+              "normalisers and metrics with an empty replay buffer (the run will not match an "
+              "uninterrupted one)", file=sys.stderr)
         rng = np.random.default_rng([seed, start_epoch])
     runs.write_metrics(metrics, run_dir / runs.METRICS)  # drops any row past the checkpoint
     return metrics, start_epoch, int(progress["env_steps"]), float(progress["wall_time"]), rng
@@ -230,16 +245,30 @@ def _restore(run_dir: Path, env_id: str, cfg: HERConfig, seed: int, agent: GoalA
 def save_her_run(run_dir: Path, env_id: str, cfg: HERConfig, dims: dict[str, int], agent: GoalAgent,
                  buffer: EpisodeBuffer, rng: np.random.Generator, metrics: list[dict[str, Any]],
                  seed: int, command: str, epoch: int, env_steps: int, wall_time: float) -> None:
-    """Resume state first, then the checkpoint that points at it, then metrics and curve."""
+    """Resume state first, then the checkpoint that names it, then metrics and curve.
+
+    A kill between any two writes leaves checkpoint.pt naming a resume state that exists:
+    the older state is deleted only once the new checkpoint points past it.
+    """
+    state_name = runs.RESUME_STATE.format(epoch=epoch)
     runs.atomic_torch_save({"epoch": epoch, "buffer": buffer.state_dict(), "rng": rng.bit_generator.state,
-                            "torch_rng": torch.get_rng_state()}, run_dir / runs.RESUME_STATE)
-    ckpt = runs.make_checkpoint(
-        algo="her", env_id=env_id, config=config_to_dict(cfg), shapes=dims, agent_state=agent.state_dict(),
-        progress={"epoch": epoch, "env_steps": env_steps, "wall_time": wall_time},
-        metrics=metrics, seed=seed, command=command)
+                            "torch_rng": torch.get_rng_state()}, run_dir / state_name)
+    progress = {"epoch": epoch, "env_steps": env_steps, "wall_time": wall_time, "resume_state": state_name}
+    ckpt = _her_checkpoint(env_id, cfg, dims, agent, metrics, seed, command, progress)
     runs.atomic_torch_save(ckpt, run_dir / runs.CHECKPOINT)
+    for old_state in run_dir.glob("resume_state*.pt"):
+        if old_state.name != state_name:
+            old_state.unlink(missing_ok=True)
     runs.write_metrics(metrics, run_dir / runs.METRICS)
     plot_run_curve("her", metrics, run_dir / runs.CURVE, f"DDPG + HER ({cfg.strategy}, k={cfg.k}) on {env_id}")
+
+
+def _her_checkpoint(env_id: str, cfg: HERConfig, dims: dict[str, int], agent: GoalAgent,
+                    metrics: list[dict[str, Any]], seed: int, command: str,
+                    progress: dict[str, Any]) -> dict[str, Any]:
+    return runs.make_checkpoint(algo="her", env_id=env_id, config=config_to_dict(cfg), shapes=dims,
+                                agent_state=agent.state_dict(), progress=progress, metrics=metrics,
+                                seed=seed, command=command)
 
 
 def summary_json(metrics: list[dict[str, Any]]) -> str:

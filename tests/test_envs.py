@@ -1,7 +1,20 @@
+import os
+import subprocess
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 
-from her_lab.envs import EnvError, GraspedStart, check_env_id, check_goal_env, check_mujoco_version, make_env
+from her_lab.envs import (
+    EnvError,
+    GraspedStart,
+    check_env_id,
+    check_goal_env,
+    check_mujoco_version,
+    import_mujoco,
+    make_env,
+)
 
 
 def test_unknown_env_id_lists_supported():
@@ -16,6 +29,48 @@ def test_mujoco_version_gate(version, ok):
     else:
         with pytest.raises(EnvError, match="mujoco>=3.6,<3.12"):
             check_mujoco_version(version)
+
+
+def test_missing_gymnasium_robotics_names_the_fix(monkeypatch):
+    monkeypatch.setitem(sys.modules, "gymnasium_robotics", None)  # makes the import fail
+    with pytest.raises(EnvError, match="pip install 'gymnasium-robotics"):
+        make_env("FetchReach-v4")
+
+
+def test_missing_mujoco_names_the_fix(monkeypatch):
+    monkeypatch.setitem(sys.modules, "mujoco", None)
+    with pytest.raises(EnvError, match="mujoco is not installed. Fix: pip install"):
+        import_mujoco()
+
+
+def _cli_with_gl(gl: str, tmp_path) -> subprocess.CompletedProcess:
+    """A fresh process (MuJoCo reads MUJOCO_GL once, at import) evaluating the shipped Reach agent."""
+    ckpt = Path(__file__).resolve().parents[1] / "assets" / "checkpoints" / "FetchReach-v4.pt"
+    env = {k: v for k, v in os.environ.items() if k != "PYOPENGL_PLATFORM"}  # (mujoco.egl sets it)
+    return subprocess.run([sys.executable, "-m", "her_lab.cli", "eval", str(ckpt), "--episodes", "1", "--workers", "1"],
+                          env=dict(env, MUJOCO_GL=gl), capture_output=True, text=True, timeout=300,
+                          cwd=tmp_path)
+
+
+def test_unknown_gl_backend_is_a_one_line_fix(tmp_path):
+    done = _cli_with_gl("bogus", tmp_path)
+    assert done.returncode == 2 and "Traceback" not in done.stderr
+    assert "MUJOCO_GL='bogus' is not a backend MuJoCo knows. Fix: export MUJOCO_GL=egl" in done.stderr
+
+
+def test_missing_gl_library_is_a_one_line_fix(tmp_path):
+    from her_lab.viewer.camera import probe_gl_backend
+
+    if probe_gl_backend("osmesa"):
+        pytest.skip("OSMesa is installed here: its absence cannot be shown")
+    done = _cli_with_gl("osmesa", tmp_path)
+    assert done.returncode == 2 and "Traceback" not in done.stderr
+    assert "could not load the osmesa GL library" in done.stderr and "apt-get install" in done.stderr
+
+
+def test_training_needs_no_gl_at_all(tmp_path):
+    done = _cli_with_gl("disable", tmp_path)
+    assert done.returncode == 0, done.stderr
 
 
 def test_non_goal_env_is_refused_by_her():

@@ -88,7 +88,32 @@ def test_sigint_leaves_a_usable_run(tmp_path, workers):
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err  # 50 epochs: it cannot have finished by itself
-    assert "continue with --resume" in err
+    assert "--resume continues from epoch" in err
     assert "Traceback" not in err
     runs.load_checkpoint(run_dir / runs.CHECKPOINT)
+    now = runs.load_checkpoint(run_dir / runs.INTERRUPTED)  # saved on the way out
+    assert now["progress"]["epoch"] >= 1 and "interrupted_in_epoch" in now["progress"]
     assert os.path.getsize(run_dir / runs.METRICS) > 0
+
+
+def test_ctrl_c_in_a_ddpg_run_saves_the_agent(tmp_path, monkeypatch):
+    import her_lab.train_ddpg as td
+    from her_lab.config import ddpg_preset
+
+    real_eval, calls = td.evaluate_ddpg, []
+
+    def interrupted_at_the_second_evaluation(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        return real_eval(*args, **kwargs)
+
+    monkeypatch.setattr(td, "evaluate_ddpg", interrupted_at_the_second_evaluation)
+    cfg = ddpg_preset("fast").replace(total_steps=600, learning_starts=100, eval_every=200, eval_episodes=1,
+                                      batch_size=32, hidden_sizes=(16, 16))
+    with pytest.raises(runs.TrainingInterrupted, match="start again"):
+        td.train_ddpg("Pendulum-v1", cfg, seed=0, run_dir=tmp_path, progress=False)
+    now = runs.load_checkpoint(tmp_path / runs.INTERRUPTED, "Pendulum-v1")
+    assert now["progress"]["env_steps"] == 400
+    td.load_ddpg_agent(now)[1].close()
+    assert runs.load_checkpoint(tmp_path / runs.CHECKPOINT)["progress"]["env_steps"] == 200

@@ -55,10 +55,60 @@ def test_fetch_reach_learns(tmp_path):
 def test_resume_from_checkpoint_alone(tmp_path):
     """A checkpoint without its replay buffer (as shipped in assets/) can still be continued."""
     train_her("FetchReach-v4", tiny(epochs=1), seed=2, run_dir=tmp_path, progress=False)
-    (tmp_path / runs.RESUME_STATE).unlink()
+    (tmp_path / runs.RESUME_STATE.format(epoch=1)).unlink()
     resumed = train_her("FetchReach-v4", tiny(epochs=2), seed=2, run_dir=tmp_path, resume=True, progress=False)
     assert [m["epoch"] for m in resumed.metrics] == [1, 2]
     assert resumed.metrics[1]["env_steps"] == 2 * resumed.metrics[0]["env_steps"]
+
+
+def test_a_kill_between_the_two_writes_of_a_checkpoint_still_resumes(tmp_path, monkeypatch, capsys):
+    """The buffer state of epoch 2 is written, then the run dies before checkpoint.pt says so."""
+    train_her("FetchReach-v4", tiny(epochs=1), seed=3, run_dir=tmp_path, progress=False)
+    real_save = runs.atomic_torch_save
+
+    def dies_at_the_checkpoint(obj, path):
+        if path.name == runs.CHECKPOINT:
+            raise SystemExit("killed")  # (BaseException: like a SIGKILL, nothing after it runs)
+        real_save(obj, path)
+
+    monkeypatch.setattr(runs, "atomic_torch_save", dies_at_the_checkpoint)
+    with pytest.raises(SystemExit):
+        train_her("FetchReach-v4", tiny(epochs=2), seed=3, run_dir=tmp_path, resume=True, progress=False)
+    assert sorted(p.name for p in tmp_path.glob("resume_state*.pt")) == ["resume_state-0001.pt",
+                                                                          "resume_state-0002.pt"]
+    monkeypatch.setattr(runs, "atomic_torch_save", real_save)
+    capsys.readouterr()
+    resumed = train_her("FetchReach-v4", tiny(epochs=2), seed=3, run_dir=tmp_path, resume=True, progress=False)
+    assert "empty replay buffer" not in capsys.readouterr().err  # epoch 1's buffer was found
+    assert [m["epoch"] for m in resumed.metrics] == [1, 2]
+    assert [p.name for p in tmp_path.glob("resume_state*.pt")] == ["resume_state-0002.pt"]
+
+
+def test_ctrl_c_mid_epoch_saves_the_agent_of_that_moment(tmp_path, monkeypatch):
+    import her_lab.train_her as th
+
+    real_cycle, calls = th.run_cycle, []
+
+    def interrupted_in_epoch_two(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 4:  # cycles 1-2 are epoch 1; the 2nd cycle of epoch 2 is interrupted
+            raise KeyboardInterrupt
+        return real_cycle(*args, **kwargs)
+
+    monkeypatch.setattr(th, "run_cycle", interrupted_in_epoch_two)
+    with pytest.raises(runs.TrainingInterrupted, match="continues from epoch 1") as stop:
+        train_her("FetchReach-v4", tiny(epochs=3), seed=6, run_dir=tmp_path, progress=False)
+    assert stop.value.saved == tmp_path / runs.INTERRUPTED
+    now = runs.load_checkpoint(tmp_path / runs.INTERRUPTED, "FetchReach-v4")
+    assert now["progress"]["interrupted_in_epoch"] == 2 and now["progress"]["interrupted_in_cycle"] == 2
+    assert now["progress"]["env_steps"] == 3 * 2 * 50  # three cycles of two 50-step episodes
+    load_goal_agent(now)  # eval/record/view can use it
+    last = runs.load_checkpoint(tmp_path / runs.CHECKPOINT)
+    assert last["progress"]["epoch"] == 1
+    assert [r["epoch"] for r in runs.read_metrics(tmp_path / runs.METRICS)] == [1.0]
+    monkeypatch.setattr(th, "run_cycle", real_cycle)
+    resumed = train_her("FetchReach-v4", tiny(epochs=3), seed=6, run_dir=tmp_path, resume=True, progress=False)
+    assert [m["epoch"] for m in resumed.metrics] == [1, 2, 3]
 
 
 def test_nan_stops_training_and_keeps_the_last_good_checkpoint(tmp_path, monkeypatch):

@@ -277,3 +277,80 @@ def test_browser_renders_viewer_and_exported_html(viewer: ReplayViewer, rec: Rec
             assert var > 100.0, f"exported replay looks blank, see {tmp_path / 'exported.png'}"
         finally:
             browser.close()
+
+
+# ------------------------------------------------------------------------------ robustness
+def _wait_for(condition, timeout: float = 20.0) -> bool:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if condition():
+            return True
+        time.sleep(0.05)
+    return False
+
+
+def test_a_replaced_recording_file_is_reloaded_and_a_broken_one_is_not(rec: Recording, tmp_path) -> None:
+    path = rec.save(tmp_path / "push.npz")
+    with ReplayViewer(rec, port=0, camera=False) as v:
+        v.watch(path, interval=0.05)
+        v.set_episode(1)
+        v.set_step(30)
+        v.play()  # replaced mid-playback
+        three = record_episodes("random", "FetchPush-v4", episodes=3, seed=7)
+        three.save(path)
+        assert _wait_for(lambda: v.recording.n_episodes == 3), v.reload_status
+        assert len(v._gui["episode"].options) == 3
+        np.testing.assert_allclose(v.scene.goal.position, three.desired_goal[1, v.step], atol=1e-6)
+        assert v.episode == 1 and v.playing  # where the learner was, still playing
+
+        path.write_bytes(b"not a recording")  # e.g. a copy cut short
+        assert _wait_for(lambda: v.reload_status.startswith("kept the previous recording"))
+        assert v.recording is not None and v.recording.n_episodes == 3
+        step = v.step
+        assert _wait_for(lambda: v.step != step), "playback stopped after a broken file"
+
+        record_episodes("random", "FetchReach-v4", episodes=1, seed=0).save(path)
+        assert _wait_for(lambda: "start another" in v.reload_status), v.reload_status
+        assert v.recording.env_id == "FetchPush-v4"
+
+
+@pytest.mark.browser
+def test_two_browsers_connect_leave_and_come_back_mid_playback(rec: Recording, capsys) -> None:
+    if not CHROMIUM.exists():
+        pytest.skip("/usr/bin/chromium is missing (apt-get install -y chromium)")
+    from playwright.sync_api import sync_playwright
+
+    def connected() -> int:
+        return len(v.server.get_clients())
+
+    def shows_the_panel(page) -> bool:
+        page.wait_for_selector("text=Episode", timeout=120_000)
+        return page.get_by_text("Play", exact=True).count() + page.get_by_text("Pause", exact=True).count() > 0
+
+    with ReplayViewer(rec, port=0, camera=False) as v, sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=str(CHROMIUM), headless=True, args=CHROMIUM_ARGS)
+        try:
+            v.speed = 4.0
+            v.play()
+            first, second = browser.new_page(), browser.new_page()
+            first.goto(v.url)
+            second.goto(v.url)
+            assert shows_the_panel(first) and shows_the_panel(second)
+            assert _wait_for(lambda: connected() == 2, 60)
+            first.close()  # a browser tab closed mid-playback
+            assert _wait_for(lambda: connected() == 1, 60)
+            step = v.step
+            assert _wait_for(lambda: v.step != step), "playback stopped when a client left"
+            again = browser.new_page()
+            again.goto(v.url)  # and came back
+            assert shows_the_panel(again)
+            assert _wait_for(lambda: connected() == 2, 60)
+            v.pause()
+            v.set_episode(1)
+            v.set_step(33)
+            for page in (second, again):  # both see the server's state
+                page.wait_for_selector("text=33/50", timeout=60_000)
+        finally:
+            browser.close()
+        assert v.playing is False and v.server is not None
+    assert "playback stopped" not in capsys.readouterr().out

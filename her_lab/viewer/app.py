@@ -11,6 +11,7 @@ from __future__ import annotations
 import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -19,6 +20,7 @@ from her_lab.record import (
     AgentCallbacks,
     GoalAgentLike,
     Recording,
+    RecordingError,
     WhatIf,
     agent_callbacks,
     goal_grid,
@@ -43,6 +45,7 @@ class ReplayViewer:
                  camera_size: int = 480):
         recording.check()
         self.recording, self.host, self.requested_port = recording, host, port
+        self._agent = agent if callbacks is None else None
         self.callbacks = callbacks or (agent_callbacks(agent, recording) if agent is not None else AgentCallbacks())
         self.camera_enabled, self.camera_size = camera, min(int(camera_size), 480)
         self.episode, self.step = 0, 0
@@ -59,6 +62,8 @@ class ReplayViewer:
         self._cam_pool: ThreadPoolExecutor | None = None
         self._cam_state: dict[str, Any] = {"pending": False, "last": 0.0, "target": (0, 0)}
         self._grid = goal_grid(recording)
+        self._source: dict[str, Any] | None = None  # the watched recording file, see watch()
+        self.reload_status = ""
 
     # ------------------------------------------------------------------ lifecycle
     @property
@@ -210,6 +215,54 @@ class ReplayViewer:
                 f"{np.linalg.norm(result.achieved_goal[-1] - result.goal):.3f}")
         return result
 
+    # ------------------------------------------------------------------ a replaced recording
+    def watch(self, path: str | Path, interval: float = 1.0) -> "ReplayViewer":
+        """Reload the recording whenever the file at ``path`` is replaced (re-recorded after
+        more training, say); a broken or foreign file is reported and the old one kept."""
+        path = Path(path)
+        self._source = {"path": path, "signature": _file_signature(path), "interval": interval, "next": 0.0}
+        return self
+
+    def reload_recording(self, recording: Recording) -> None:
+        """Show ``recording`` instead of the current one (same env id); every client follows."""
+        recording.check()
+        if recording.env_id != self.recording.env_id:
+            raise RecordingError(f"the new recording is of {recording.env_id}, the viewer shows "
+                                 f"{self.recording.env_id}: start another `her-lab view` for it")
+        self._require_started()
+        with self._lock:
+            self.recording = self.scene.recording = recording
+            if self._agent is not None:
+                self.callbacks = agent_callbacks(self._agent, recording)
+            self._plots.clear()
+            self._grid = goal_grid(recording)
+            self._episode_labels = [f"{e}: {'success' if s else 'failure'}"
+                                    for e, s in enumerate(recording.final_success)]
+            self.episode = min(self.episode, recording.n_episodes - 1)
+            self._gui["episode"].options = self._episode_labels
+            self._gui["episode"].value = self._episode_labels[self.episode]
+            self.what_if_result = None
+            self.scene.set_what_if(None)
+            self._place_what_if_gizmo()
+            self.set_step(min(self.step, recording.horizon))
+
+    def _check_source(self) -> None:
+        """Called from the playback thread: reload the watched file once it has changed."""
+        src = self._source
+        if src is None or time.monotonic() < src["next"]:
+            return
+        src["next"] = time.monotonic() + src["interval"]
+        signature = _file_signature(src["path"])
+        if signature is None or signature == src["signature"]:
+            return  # unchanged, or gone for a moment while it is being replaced
+        src["signature"] = signature
+        try:
+            self.reload_recording(Recording.load(src["path"]))
+            self.reload_status = f"reloaded {src['path'].name}: {self.recording.n_episodes} episodes"
+        except (RecordingError, OSError, ValueError) as err:
+            self.reload_status = f"kept the previous recording: {err}"
+        print(f"her_lab viewer: {self.reload_status}", flush=True)
+
     # ------------------------------------------------------------------ per-step drawing
     def _update_markers(self) -> None:
         markers = [hindsight_markers(self.recording, self.episode, self.step, s, self.k, self.marker_rng(s),
@@ -307,7 +360,10 @@ class ReplayViewer:
     # ------------------------------------------------------------------ playback
     def _play_loop(self) -> None:
         while not self._stop.wait(self.recording.dt / self.speed):
-            if not self.playing or self.server is None:
+            if self.server is None:
+                continue
+            self._check_source()
+            if not self.playing:
                 continue
             nxt = self.step + 1
             if nxt > self.recording.horizon:
@@ -328,3 +384,11 @@ class ReplayViewer:
         self._episode_labels = [f"{e}: {'success' if s else 'failure'}"
                                 for e, s in enumerate(self.recording.final_success)]
         self._gui = gui.build(self)
+
+
+def _file_signature(path: Path) -> tuple[int, int] | None:
+    try:
+        st = path.stat()
+    except OSError:
+        return None
+    return st.st_mtime_ns, st.st_size

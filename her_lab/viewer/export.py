@@ -58,8 +58,8 @@ def _serialize(server, scene, rec: Recording, e: int, hindsight: tuple[str, ...]
 
 def render_frames(recording: Recording, episode: int = 0, size: int = 480) -> np.ndarray:
     """Offscreen camera frames of every step, shape (T+1, size, size, 3) uint8.
-    Raises RuntimeError when no GL backend works."""
-    from her_lab.envs import make_env
+    Raises EnvError (with the fix) when no GL backend works."""
+    from her_lab.envs import EnvError, make_env
 
     e = recording.episode(episode)
     env = make_env(recording.env_id)
@@ -67,7 +67,7 @@ def render_frames(recording: Recording, episode: int = 0, size: int = 480) -> np
     cam = OffscreenCamera(env.unwrapped.model, size, size)
     try:
         if not cam.available:
-            raise RuntimeError(cam.status)
+            raise EnvError(cam.status)
         frames = []
         for step in range(recording.horizon + 1):
             restore_state(env, recording, e, step)
