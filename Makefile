@@ -12,7 +12,7 @@ $(STAMP): pyproject.toml
 	$(BIN)/pip install -q --upgrade pip
 	# The CPU build of torch, from local disk; a bare `torch` would pull a CUDA build.
 	$(BIN)/pip install -q torch==2.13.0
-	$(BIN)/pip install -q -e ".[test,lab]"
+	$(BIN)/pip install -q -e ".[test,lab,bench]"
 	touch $(STAMP)
 
 venv: $(STAMP)

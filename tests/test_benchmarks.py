@@ -42,3 +42,18 @@ def test_ablation_and_summary_smoke(tmp_path):
     assert set(summary) == {"future", "none"}
     proc = run("benchmarks/summarize_run.py", str(tmp_path / "FetchReach-v4" / "future-seed0"))
     assert proc.returncode == 0 and "| epoch |" in proc.stdout
+
+
+def test_sb3_comparison_smoke(tmp_path):
+    pytest.importorskip("stable_baselines3")
+    out = tmp_path / "sb3.json"
+    proc = run("benchmarks/vs_sb3.py", "throughput", "--repeats", "1", "--cycles", "1", "--warmup", "1",
+               "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    data = json.loads(out.read_text())
+    assert data["config"]["updates_per_env_step"] == pytest.approx(0.2)
+    for key in ("env_steps_per_s", "updates_per_s"):
+        assert data[key]["her_lab"]["median"] > 0 and data[key]["sb3"]["median"] > 0
+    proc = run("benchmarks/vs_sb3.py", "pendulum", "--seeds", "0", "--max-steps", "1000", "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    assert {r["impl"] for r in json.loads(out.read_text())["runs"]} == {"her_lab", "sb3"}

@@ -1,0 +1,352 @@
+"""her_lab beside Stable-Baselines3 on the same machine, in the same invocation.
+
+    pip install -e '.[bench]'                       # stable-baselines3, benchmark-only
+    python benchmarks/vs_sb3.py throughput --repeats 3 --cycles 20
+    python benchmarks/vs_sb3.py pendulum --seeds 0 1 2
+    python benchmarks/vs_sb3.py push --impl sb3 --minutes 30
+
+``throughput``: DDPG + HER on FetchPush-v4 with an identical configuration for both
+(her_lab's tuned Push preset: 3x256 networks, batch 512, gamma 0.98, k=4 ``future``,
+2 env processes, 40 updates per 200 env steps): env steps per second while collecting
+and updates per second while learning, each run in its own process, the two
+implementations alternating so that both see the same machine load.
+
+``pendulum``: env steps and wall-clock until the deterministic evaluation return
+(10 episodes, every 1,000 steps, the same evaluation code for both) reaches -200:
+her_lab's ``fast`` DDPG preset versus SB3's DDPG defaults with the Gaussian action
+noise (sigma 0.1) of SB3's documented DDPG example (its defaults have no noise).
+
+``push``: success on 20 deterministic test episodes after every 8,000 env steps until
+0.9 or a wall-clock cap: ``--impl her_lab`` is ``her-lab train FetchPush-v4``; ``--impl
+sb3`` is SB3's SAC + HerReplayBuffer with rl-zoo's FetchPush settings (those are TQC's,
+from sb3-contrib; SAC is the nearest algorithm in SB3 itself).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import time
+from functools import partial
+from pathlib import Path
+from typing import Any
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import numpy as np  # noqa: E402
+
+ENV_ID = "FetchPush-v4"
+THRESHOLD = -200.0
+HERE = Path(__file__).resolve().parent
+
+
+def spread(values: list[float]) -> dict[str, float]:
+    return {"median": statistics.median(values), "min": min(values), "max": max(values), "n": len(values)}
+
+
+# ---------------------------------------------------------------------------- the shared setup
+def identical_config() -> Any:
+    """her_lab's tuned Push preset: what both implementations run in ``throughput``."""
+    from her_lab.config import her_preset
+
+    return her_preset(ENV_ID, "fast")
+
+
+def _sb3_env(env_id: str) -> Any:
+    from stable_baselines3.common.monitor import Monitor
+
+    from her_lab.envs import make_env
+
+    return Monitor(make_env(env_id))
+
+
+def sb3_ddpg_her(cfg: Any, seed: int) -> Any:
+    """SB3 DDPG + HerReplayBuffer configured like ``cfg`` (same nets, batch, gamma, k,
+    updates per env step, 2 env processes). SB3 updates targets after every gradient step
+    (tau) where her_lab updates once per cycle (polyak); both are one cheap lerp."""
+    import torch
+    from stable_baselines3 import DDPG, HerReplayBuffer
+    from stable_baselines3.common.noise import NormalActionNoise
+    from stable_baselines3.common.vec_env import SubprocVecEnv
+
+    torch.set_num_threads(cfg.torch_threads)
+    envs = SubprocVecEnv([partial(_sb3_env, ENV_ID)] * cfg.workers, start_method="fork")
+    steps_per_cycle = cfg.episodes_per_cycle * 50
+    return DDPG(
+        "MultiInputPolicy", envs, learning_rate=cfg.actor_lr, buffer_size=cfg.buffer_size,
+        learning_starts=steps_per_cycle, batch_size=cfg.batch_size, tau=1.0 - cfg.polyak ** (1 / cfg.n_batches),
+        gamma=cfg.gamma, train_freq=(steps_per_cycle // cfg.workers, "step"), gradient_steps=cfg.n_batches,
+        action_noise=NormalActionNoise(np.zeros(4), cfg.noise_eps * np.ones(4)),
+        replay_buffer_class=HerReplayBuffer,
+        replay_buffer_kwargs={"n_sampled_goal": cfg.k, "goal_selection_strategy": cfg.strategy},
+        policy_kwargs={"net_arch": list(cfg.hidden_sizes)}, seed=seed, device="cpu", verbose=0)
+
+
+# ---------------------------------------------------------------------------- throughput
+def throughput_her_lab(cycles: int, warmup: int, seed: int) -> dict[str, float]:
+    """Run ``warmup + cycles`` cycles of her_lab's loop; time collection and learning apart."""
+    import her_lab.train_her as th
+
+    cfg = identical_config().replace(epochs=1, cycles=warmup + cycles, test_episodes=2)  # (tested once, after the timed cycles)
+    clock: dict[str, list[float]] = {"collect": [], "cycle": []}
+    real_collect, real_cycle = th.collect_goal_episodes, th.run_cycle
+
+    def timed_collect(*args: Any, **kwargs: Any) -> Any:
+        t = time.perf_counter()
+        out = real_collect(*args, **kwargs)
+        clock["collect"][-1] += time.perf_counter() - t
+        return out
+
+    def timed_cycle(*args: Any, **kwargs: Any) -> Any:
+        clock["collect"].append(0.0)
+        t = time.perf_counter()
+        out = real_cycle(*args, **kwargs)
+        clock["cycle"].append(time.perf_counter() - t)
+        return out
+
+    th.collect_goal_episodes, th.run_cycle = timed_collect, timed_cycle
+    try:
+        th.train_her(ENV_ID, cfg, seed=seed, progress=False)
+    finally:
+        th.collect_goal_episodes, th.run_cycle = real_collect, real_cycle
+    collect = sum(clock["collect"][warmup:])
+    learn = sum(clock["cycle"][warmup:]) - collect
+    steps, updates = cycles * cfg.episodes_per_cycle * 50, cycles * cfg.n_batches
+    return {"env_steps_per_s": steps / collect, "updates_per_s": updates / learn,
+            "total_steps_per_s": steps / (collect + learn)}
+
+
+def throughput_sb3(cycles: int, warmup: int, seed: int) -> dict[str, float]:
+    """The same cycles with SB3: ``collect_rollouts`` and ``train`` timed apart."""
+    cfg = identical_config()
+    model = sb3_ddpg_her(cfg, seed)
+    clock = {"collect": 0.0, "train": 0.0}
+    for name in ("collect_rollouts", "train"):
+        real = getattr(model, name)
+
+        def timed(*args: Any, _real: Any = real, _name: str = name, **kwargs: Any) -> Any:
+            t = time.perf_counter()
+            out = _real(*args, **kwargs)
+            clock["collect" if _name == "collect_rollouts" else "train"] += time.perf_counter() - t
+            return out
+
+        setattr(model, name, timed)
+    steps_per_cycle = cfg.episodes_per_cycle * 50
+    # learning starts after one cycle, so warm up one more cycle than her_lab
+    model.learn(total_timesteps=(warmup + 1) * steps_per_cycle)
+    clock.update(collect=0.0, train=0.0)
+    updates_before = model._n_updates
+    model.learn(total_timesteps=cycles * steps_per_cycle, reset_num_timesteps=False)
+    model.env.close()
+    steps, updates = cycles * steps_per_cycle, model._n_updates - updates_before
+    return {"env_steps_per_s": steps / clock["collect"], "updates_per_s": updates / clock["train"],
+            "total_steps_per_s": steps / (clock["collect"] + clock["train"])}
+
+
+def cmd_throughput(args: argparse.Namespace) -> dict[str, Any]:
+    runs: dict[str, list[dict[str, float]]] = {"her_lab": [], "sb3": []}
+    for repeat in range(args.repeats):
+        for impl in ("her_lab", "sb3") if repeat % 2 == 0 else ("sb3", "her_lab"):
+            runs[impl].append(_child("_throughput_one", "--impl", impl, "--cycles", str(args.cycles),
+                                     "--warmup", str(args.warmup), "--seed", str(repeat)))
+            print(impl, json.dumps(runs[impl][-1]), flush=True)
+    cfg = identical_config()
+    result: dict[str, Any] = {
+        "env_id": ENV_ID, "cycles_measured": args.cycles, "repeats": args.repeats,
+        "config": {"hidden_sizes": list(cfg.hidden_sizes), "batch_size": cfg.batch_size, "gamma": cfg.gamma,
+                   "strategy": cfg.strategy, "k": cfg.k, "workers": cfg.workers,
+                   "updates_per_env_step": cfg.n_batches / (cfg.episodes_per_cycle * 50)},
+    }
+    for key in ("env_steps_per_s", "updates_per_s", "total_steps_per_s"):
+        ours, theirs = (spread([r[key] for r in runs[i]]) for i in ("her_lab", "sb3"))
+        result[key] = {"her_lab": ours, "sb3": theirs, "ratio_median": ours["median"] / theirs["median"]}
+    return result
+
+
+def _child(*argv: str) -> dict[str, Any]:
+    """Run one measurement in a fresh process (no state shared between the two libraries)."""
+    done = subprocess.run([sys.executable, str(Path(__file__).resolve()), *argv], capture_output=True, text=True)
+    if done.returncode != 0:
+        raise RuntimeError(f"{' '.join(argv)} failed:\n{done.stderr[-3000:]}")
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+# ---------------------------------------------------------------------------- pendulum
+class _SB3Actor:
+    """SB3 model -> the ``act(obs)`` her_lab's evaluate_ddpg calls (same evaluation code)."""
+
+    def __init__(self, model: Any):
+        self.model = model
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        return self.model.predict(obs, deterministic=True)[0]
+
+
+def pendulum_her_lab(seed: int, max_steps: int) -> dict[str, Any]:
+    sys.path.insert(0, str(HERE))
+    from pendulum_ddpg import first_crossing
+
+    from her_lab.config import ddpg_preset
+    from her_lab.train_ddpg import train_ddpg
+
+    cfg = ddpg_preset("fast").replace(total_steps=max_steps, eval_every=1000, eval_episodes=10)
+    t0 = time.perf_counter()
+    run = train_ddpg("Pendulum-v1", cfg, seed=seed, progress=False)
+    steps, wall = first_crossing(run.metrics, THRESHOLD)
+    return {"steps_to_-200": steps, "seconds_to_-200": wall, "total_seconds": time.perf_counter() - t0}
+
+
+def pendulum_sb3(seed: int, max_steps: int) -> dict[str, Any]:
+    import gymnasium as gym
+    import torch
+    from stable_baselines3 import DDPG
+    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.noise import NormalActionNoise
+
+    from her_lab.train_ddpg import EVAL_SEED_OFFSET, evaluate_ddpg
+
+    torch.set_num_threads(1)  # what her_lab's DDPG presets use (small nets)
+    eval_env = gym.make("Pendulum-v1")
+    found: dict[str, Any] = {"steps_to_-200": None, "seconds_to_-200": None}
+    t0 = time.perf_counter()
+
+    class EvalEvery1000(BaseCallback):
+        def _on_step(self) -> bool:
+            if self.num_timesteps % 1000:
+                return True
+            ret = evaluate_ddpg(_SB3Actor(self.model), eval_env, 10, EVAL_SEED_OFFSET + seed)["mean_return"]
+            if ret >= THRESHOLD:
+                found.update({"steps_to_-200": self.num_timesteps, "seconds_to_-200": time.perf_counter() - t0})
+                return False
+            return True
+
+    model = DDPG("MlpPolicy", "Pendulum-v1", action_noise=NormalActionNoise(np.zeros(1), 0.1 * np.ones(1)),
+                 seed=seed, device="cpu", verbose=0)
+    model.learn(total_timesteps=max_steps, callback=EvalEvery1000())
+    return {**found, "total_seconds": time.perf_counter() - t0}
+
+
+def cmd_pendulum(args: argparse.Namespace) -> dict[str, Any]:
+    rows = []
+    for seed in args.seeds:
+        for impl in ("her_lab", "sb3") if seed % 2 == 0 else ("sb3", "her_lab"):
+            row = _child("_pendulum_one", "--impl", impl, "--seed", str(seed), "--max-steps", str(args.max_steps))
+            rows.append({"impl": impl, "seed": seed, **row})
+            print(json.dumps(rows[-1]), flush=True)
+    summary = {}
+    for impl in ("her_lab", "sb3"):
+        mine = [r for r in rows if r["impl"] == impl]
+        hit = [r for r in mine if r["steps_to_-200"] is not None]
+        summary[impl] = {"reached": f"{len(hit)}/{len(mine)}",
+                         "steps_to_-200": spread([r["steps_to_-200"] for r in hit]) if hit else None,
+                         "seconds_to_-200": spread([r["seconds_to_-200"] for r in hit]) if hit else None}
+    return {"max_steps": args.max_steps, "runs": rows, "summary": summary}
+
+
+# ---------------------------------------------------------------------------- push
+def push_sb3(seed: int, minutes: float, log: Path) -> dict[str, Any]:
+    """SAC + HER with rl-zoo's FetchPush settings, tested every 8,000 steps until 0.9 or the cap."""
+    import torch
+    from stable_baselines3 import SAC, HerReplayBuffer
+    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from her_lab.envs import make_env
+
+    torch.set_num_threads(2)
+    test_env = make_env(ENV_ID)
+    rows: list[dict[str, Any]] = []
+    t0 = time.perf_counter()
+
+    def test_success(model: Any) -> float:
+        wins = []
+        for i in range(20):
+            obs, _ = test_env.reset(seed=10_000 + seed * 1000 + len(rows) * 20 + i)
+            for _ in range(50):
+                obs, _, _, _, info = test_env.step(model.predict(obs, deterministic=True)[0])
+            wins.append(float(info["is_success"]))
+        return float(np.mean(wins))
+
+    class TestEvery8000(BaseCallback):
+        def _on_step(self) -> bool:
+            over = time.perf_counter() - t0 > minutes * 60
+            if self.num_timesteps % 8000 and not over:
+                return True
+            rows.append({"env_steps": self.num_timesteps, "wall_time": round(time.perf_counter() - t0, 1),
+                         "test_success": test_success(self.model)})
+            with open(log, "a") as f:
+                f.write(json.dumps(rows[-1]) + "\n")
+            return rows[-1]["test_success"] < 0.9 and not over
+
+    model = SAC("MultiInputPolicy", DummyVecEnv([partial(_sb3_env, ENV_ID)]), learning_rate=1e-3,
+                buffer_size=1_000_000, batch_size=2048, gamma=0.95, tau=0.05, learning_starts=1000,
+                replay_buffer_class=HerReplayBuffer,
+                replay_buffer_kwargs={"n_sampled_goal": 4, "goal_selection_strategy": "future"},
+                policy_kwargs={"net_arch": [512, 512, 512]}, seed=seed, device="cpu", verbose=0)
+    model.learn(total_timesteps=10_000_000, callback=TestEvery8000())
+    return {"impl": "sb3 SAC+HER (rl-zoo FetchPush settings)", "seed": seed, "cap_minutes": minutes, "tests": rows}
+
+
+def cmd_push(args: argparse.Namespace) -> dict[str, Any]:
+    if args.impl == "her_lab":
+        raise SystemExit("for her_lab run: her-lab train FetchPush-v4 --seed S (its metrics.csv has the same columns)")
+    log = args.out.with_suffix(".jsonl")
+    log.unlink(missing_ok=True)
+    return push_sb3(args.seed, args.minutes, log)
+
+
+# ---------------------------------------------------------------------------- command line
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    tp = sub.add_parser("throughput")
+    tp.add_argument("--repeats", type=int, default=3)
+    tp.add_argument("--cycles", type=int, default=20, help="measured cycles (200 env steps, 40 updates each)")
+    tp.add_argument("--warmup", type=int, default=2)
+    pe = sub.add_parser("pendulum")
+    pe.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    pe.add_argument("--max-steps", type=int, default=20_000)
+    pu = sub.add_parser("push")
+    pu.add_argument("--impl", choices=("her_lab", "sb3"), default="sb3")
+    pu.add_argument("--seed", type=int, default=0)
+    pu.add_argument("--minutes", type=float, default=30.0)
+    for p in (tp, pe, pu):
+        p.add_argument("--out", type=Path, default=None, help="JSON result (default benchmarks/results/sb3_CMD.json)")
+    one = sub.add_parser("_throughput_one")
+    one.add_argument("--impl", choices=("her_lab", "sb3"))
+    one.add_argument("--cycles", type=int)
+    one.add_argument("--warmup", type=int)
+    one.add_argument("--seed", type=int)
+    pone = sub.add_parser("_pendulum_one")
+    pone.add_argument("--impl", choices=("her_lab", "sb3"))
+    pone.add_argument("--seed", type=int)
+    pone.add_argument("--max-steps", type=int)
+    args = parser.parse_args(argv)
+
+    if args.command == "_throughput_one":
+        fn = throughput_her_lab if args.impl == "her_lab" else throughput_sb3
+        print(json.dumps(fn(args.cycles, args.warmup, args.seed)))
+        return 0
+    if args.command == "_pendulum_one":
+        fn = pendulum_her_lab if args.impl == "her_lab" else pendulum_sb3
+        print(json.dumps(fn(args.seed, args.max_steps)))
+        return 0
+    try:
+        import stable_baselines3  # noqa: F401
+    except ImportError:
+        print("stable-baselines3 is missing: pip install -e '.[bench]'", file=sys.stderr)
+        return 2
+    args.out = args.out or HERE / "results" / f"sb3_{args.command}.json"
+    result = {"throughput": cmd_throughput, "pendulum": cmd_pendulum, "push": cmd_push}[args.command](args)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(result, indent=2) + "\n")
+    print(json.dumps(result, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
