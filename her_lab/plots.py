@@ -36,8 +36,16 @@ def plot_learning_curve(rows: Sequence[dict[str, Any]], path: Path | None = None
     ax.grid(alpha=0.3)
     fig.tight_layout()
     if path is not None:
-        fig.savefig(path)
+        save_figure(fig, path)
     return fig
+
+
+def save_figure(fig: Figure, path: Path) -> None:
+    """fig.savefig, atomically (a full disk leaves the previous picture, not half of one)."""
+    from her_lab.runs import atomic_file
+
+    with atomic_file(Path(path), "wb") as f:
+        fig.savefig(f, format=Path(path).suffix.lstrip(".") or "png")
 
 
 RUN_CURVES = {
@@ -68,5 +76,5 @@ def plot_curves(curves: dict[str, tuple[Sequence[float], Sequence[float]]], path
     ax.legend()
     fig.tight_layout()
     if path is not None:
-        fig.savefig(path)
+        save_figure(fig, path)
     return fig

@@ -7,13 +7,16 @@ the shapes and the her_lab version; ``load_checkpoint`` checks them and says wha
 
 from __future__ import annotations
 
+import contextlib
 import csv
+import errno
 import json
 import os
 import pickle
 import zipfile
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 import torch
 
@@ -72,24 +75,40 @@ def prepare_run_dir(run_dir: Path, resume: bool, force: bool = False) -> None:
         stale.unlink()
 
 
-def atomic_torch_save(obj: Any, path: Path) -> None:
+class DiskFullError(RunDirError):
+    """No space left while writing a run file; the previous version of the file is intact."""
+
+
+@contextlib.contextmanager
+def atomic_file(path: Path, mode: str) -> Iterator[IO[Any]]:
+    """Write to PATH.tmp, fsync, rename over PATH: readers see the old or the new file, never
+    a partial one. On any failure the temporary file is removed and PATH left as it was."""
     path = Path(path)
     tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "wb") as f:
+    try:
+        with open(tmp, mode, **({} if "b" in mode else {"newline": ""})) as f:
+            yield f
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException as err:
+        tmp.unlink(missing_ok=True)
+        if isinstance(err, OSError) and err.errno in (errno.ENOSPC, errno.EDQUOT):
+            raise DiskFullError(
+                f"no space left on the disk while writing {path}; it was left as it was before, and so "
+                "was every earlier checkpoint. Free some space (old runs/ directories) and continue with --resume"
+            ) from err
+        raise
+
+
+def atomic_torch_save(obj: Any, path: Path) -> None:
+    with atomic_file(path, "wb") as f:
         torch.save(obj, f)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
 
 
 def atomic_write_text(text: str, path: Path) -> None:
-    path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w") as f:
+    with atomic_file(path, "w") as f:
         f.write(text)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
 
 
 def write_metrics(rows: list[dict[str, Any]], path: Path) -> None:
@@ -99,14 +118,10 @@ def write_metrics(rows: list[dict[str, Any]], path: Path) -> None:
     fields = list(rows[0].keys())
     for row in rows[1:]:
         fields += [k for k in row if k not in fields]
-    tmp = Path(path).with_name(Path(path).name + ".tmp")
-    with open(tmp, "w", newline="") as f:
+    with atomic_file(path, "w") as f:
         writer = csv.DictWriter(f, fieldnames=fields)
         writer.writeheader()
         writer.writerows(rows)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
 
 
 def read_metrics(path: Path) -> list[dict[str, float]]:

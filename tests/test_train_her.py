@@ -84,6 +84,29 @@ def test_a_kill_between_the_two_writes_of_a_checkpoint_still_resumes(tmp_path, m
     assert [p.name for p in tmp_path.glob("resume_state*.pt")] == ["resume_state-0002.pt"]
 
 
+def test_a_full_disk_keeps_the_last_checkpoint(tmp_path, monkeypatch):
+    import errno
+
+    import torch
+
+    train_her("FetchReach-v4", tiny(epochs=1), seed=8, run_dir=tmp_path, progress=False)
+    before = (tmp_path / runs.CHECKPOINT).read_bytes()
+    real_save = torch.save
+
+    def disk_fills_up(obj, f, *args, **kwargs):
+        f.write(b"half a file")
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(torch, "save", disk_fills_up)
+    with pytest.raises(runs.DiskFullError, match="no space left.*resume_state-0002.pt.*--resume"):
+        train_her("FetchReach-v4", tiny(epochs=2), seed=8, run_dir=tmp_path, resume=True, progress=False)
+    assert (tmp_path / runs.CHECKPOINT).read_bytes() == before
+    assert not list(tmp_path.glob("*.tmp"))
+    monkeypatch.setattr(torch, "save", real_save)
+    resumed = train_her("FetchReach-v4", tiny(epochs=2), seed=8, run_dir=tmp_path, resume=True, progress=False)
+    assert [m["epoch"] for m in resumed.metrics] == [1, 2]
+
+
 def test_ctrl_c_mid_epoch_saves_the_agent_of_that_moment(tmp_path, monkeypatch):
     import her_lab.train_her as th
 
