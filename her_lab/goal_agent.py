@@ -45,8 +45,11 @@ class GoalAgent:
 
     def update_normalizers(self, batch: HERBatch) -> None:
         """Statistics from the (relabelled) goals the learner will actually see."""
-        self.o_norm.update(batch.obs)
-        self.g_norm.update(batch.goal)
+        for name, norm, x in (("observation", self.o_norm, batch.obs), ("goal", self.g_norm, batch.goal)):
+            try:
+                norm.update(x)
+            except FloatingPointError as err:
+                raise FloatingPointError(f"the {name} {err}") from None
 
     # ------------------------------------------------------------------ acting
     def act(self, obs: np.ndarray, goal: np.ndarray, explore: bool = False,

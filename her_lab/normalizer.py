@@ -31,8 +31,10 @@ class Normalizer:
         self.mean = self.sum / self.count
         var = np.maximum(self.sumsq / self.count - np.square(self.mean), 0.0)
         self.std = np.maximum(np.sqrt(var), self.eps)
-        if not (np.isfinite(self.mean).all() and np.isfinite(self.std).all()):
-            raise FloatingPointError("normaliser statistics became NaN or inf; check the observations")
+        bad = np.flatnonzero(~(np.isfinite(self.mean) & np.isfinite(self.std)))
+        if bad.size:
+            raise FloatingPointError(f"normaliser statistics became NaN or inf (dimensions {bad.tolist()}): "
+                                     "the env returned NaN; check the observations")
 
     def normalize(self, x: np.ndarray) -> np.ndarray:
         """Shape-preserving; returns float32."""

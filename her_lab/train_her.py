@@ -129,7 +129,7 @@ def train_her(
             for cycle in range(cfg.cycles):
                 episode_seed = seed * 1_000_003 + (epoch * cfg.cycles + cycle) * 97
                 cycle_losses, success = run_cycle(agent, cfg, train_envs, buffer, reward_fn, rng, T, episode_seed)
-                _check_finite(cycle_losses[-1], f"the update of epoch {epoch}, cycle {cycle}")
+                _check_finite(cycle_losses[-1], f"the update of epoch {epoch + 1}, cycle {cycle + 1}")
                 losses += cycle_losses
                 train_success += success
                 env_steps += len(success) * T

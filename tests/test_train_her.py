@@ -84,6 +84,35 @@ def test_a_kill_between_the_two_writes_of_a_checkpoint_still_resumes(tmp_path, m
     assert [p.name for p in tmp_path.glob("resume_state*.pt")] == ["resume_state-0002.pt"]
 
 
+def test_nan_observations_stop_training_naming_the_normaliser(tmp_path, monkeypatch):
+    import her_lab.train_her as th
+
+    train_her("FetchReach-v4", tiny(epochs=1), seed=0, run_dir=tmp_path, progress=False)
+    good = (tmp_path / runs.CHECKPOINT).read_bytes()
+    real_collect = th.collect_goal_episodes
+
+    def broken_env(*args, **kwargs):
+        episodes = real_collect(*args, **kwargs)
+        episodes["obs"][0, 7, 2] = np.nan  # one NaN in one observation
+        return episodes
+
+    monkeypatch.setattr(th, "collect_goal_episodes", broken_env)
+    with pytest.raises(FloatingPointError, match=r"observation normaliser statistics became NaN .*dimensions \[2\]"):
+        train_her("FetchReach-v4", tiny(epochs=2), seed=0, run_dir=tmp_path, resume=True, progress=False)
+    assert (tmp_path / runs.CHECKPOINT).read_bytes() == good
+
+
+def test_nan_q_value_is_named(tmp_path, monkeypatch):
+    from her_lab.goal_agent import GoalAgent
+
+    real_learn = GoalAgent.learn
+    monkeypatch.setattr(GoalAgent, "learn", lambda self, batch, terminal_step=None: {
+        **real_learn(self, batch, terminal_step), "mean_q": float("inf")})
+    with pytest.raises(FloatingPointError, match="mean_q became NaN or inf in the update of epoch 1, cycle 1"):
+        train_her("FetchReach-v4", tiny(epochs=1), seed=0, run_dir=tmp_path, progress=False)
+    assert not (tmp_path / runs.CHECKPOINT).exists()
+
+
 def test_a_full_disk_keeps_the_last_checkpoint(tmp_path, monkeypatch):
     import errno
 
@@ -146,7 +175,7 @@ def test_nan_stops_training_and_keeps_the_last_good_checkpoint(tmp_path, monkeyp
         return {**out, "critic_loss": float("nan")}
 
     monkeypatch.setattr(GoalAgent, "learn", poisoned)
-    with pytest.raises(FloatingPointError, match="critic_loss became NaN or inf in the update of epoch 1"):
+    with pytest.raises(FloatingPointError, match="critic_loss became NaN or inf in the update of epoch 2, cycle 1"):
         train_her("FetchReach-v4", tiny(epochs=2), seed=0, run_dir=tmp_path, resume=True, progress=False)
     assert (tmp_path / runs.CHECKPOINT).read_bytes() == good
     assert len(runs.read_metrics(tmp_path / runs.METRICS)) == 1
