@@ -179,3 +179,13 @@ def test_nan_stops_training_and_keeps_the_last_good_checkpoint(tmp_path, monkeyp
         train_her("FetchReach-v4", tiny(epochs=2), seed=0, run_dir=tmp_path, resume=True, progress=False)
     assert (tmp_path / runs.CHECKPOINT).read_bytes() == good
     assert len(runs.read_metrics(tmp_path / runs.METRICS)) == 1
+
+
+@pytest.mark.parametrize("every,after_update", [(0, [5, 10]), (1, list(range(1, 11))), (2, [2, 4, 7, 9])])
+def test_targets_are_updated_once_per_cycle_or_every_nth_step(monkeypatch, every, after_update):
+    from her_lab.goal_agent import GoalAgent
+
+    calls = []
+    monkeypatch.setattr(GoalAgent, "update_targets", lambda self: calls.append(self.ddpg.updates))
+    train_her("FetchReach-v4", tiny(epochs=1, target_update_every=every), seed=0, progress=False)
+    assert calls == after_update  # 2 cycles of 5 updates; counted within each cycle
