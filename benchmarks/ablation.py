@@ -44,19 +44,23 @@ def run_variant(env_id: str, variant: str, seed: int, epochs: int, out: Path, ex
     return run_dir
 
 
-def plot(env_id: str, results: dict[str, list[list[dict]]], path: Path) -> None:
+def plot(env_id: str, results: dict[str, list[list[dict]]], path: Path, smooth: int = 1) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(6.4, 3.8), dpi=100)
-    for variant, seeds in results.items():
-        n = min(len(rows) for rows in seeds)
-        steps = np.array([r["env_steps"] for r in seeds[0][:n]])
-        success = np.array([[r["test_success"] for r in rows[:n]] for rows in seeds])
-        ax.plot(steps, success.mean(0), label=f"{variant} ({len(seeds)} seeds)")
-        ax.fill_between(steps, success.min(0), success.max(0), alpha=0.2)
+    for i, (variant, seeds) in enumerate(results.items()):
+        color = f"C{i}"
+        for j, rows in enumerate(seeds):  # every seed its own line: partial runs show as far as they got
+            steps = np.array([r["env_steps"] for r in rows])
+            success = np.array([r["test_success"] for r in rows])
+            if len(success) >= smooth:  # a moving average over `smooth` epochs of 20 test episodes
+                success = np.convolve(success, np.ones(smooth) / smooth, mode="valid")
+                steps = steps[smooth - 1:]
+            ax.plot(steps, success, color=color, lw=1.4, ls=("-", "--", ":")[j % 3],
+                    label=f"{variant} ({len(seeds)} seed{'s' * (len(seeds) > 1)})" if j == 0 else None)
     ax.set_xlabel("env steps")
     ax.set_ylabel("test success rate")
     ax.set_title(f"DDPG + HER on {env_id}: ablation at an equal budget")
@@ -76,18 +80,32 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--epochs", type=int, default=10)
     parser.add_argument("--out", type=Path, default=Path("assets/ablations"))
     parser.add_argument("--name", default=None, help="file stem of the plot and summary (default ENV_ID)")
+    parser.add_argument("--smooth", type=int, default=1, help="moving average over this many epochs in the plot")
+    parser.add_argument("--plot-only", action="store_true",
+                        help="train nothing: plot and summarise the runs that exist (partial ones too)")
     argv = list(sys.argv[1:] if argv is None else argv)
     extra = argv[argv.index("--") + 1:] if "--" in argv else []  # more her-lab train flags, after --
     args = parser.parse_args(argv[: argv.index("--")] if "--" in argv else argv)
+    # Seed-major order: a sweep stopped part-way still covers every variant once.
+    for seed in args.seeds:
+        for variant in args.variants:
+            if not args.plot_only:
+                run_variant(args.env_id, variant, seed, args.epochs, args.out, extra)
     results: dict[str, list[list[dict]]] = {}
     for variant in args.variants:
-        results[variant] = [read_metrics(run_variant(args.env_id, variant, s, args.epochs, args.out, extra) / METRICS)
-                            for s in args.seeds]
+        found = [args.out / args.env_id / f"{variant}-seed{s}" / METRICS for s in args.seeds]
+        rows = [read_metrics(f)[: args.epochs] for f in found if f.exists()]  # the equal budget
+        if rows:
+            results[variant] = rows
     stem = args.name or args.env_id
-    plot(args.env_id, results, args.out / f"{stem}.png")
-    summary = {v: {"final_test_success": [rows[-1]["test_success"] for rows in seeds],
-                   "env_steps": seeds[0][-1]["env_steps"]} for v, seeds in results.items()}
-    (args.out / f"{stem}.json").write_text(json.dumps(summary, indent=2) + "\n")
+    plot(args.env_id, results, args.out / f"{stem}.png", args.smooth)
+    summary = {v: {"epochs_done": [len(rows) for rows in seeds],
+                   "env_steps": [rows[-1]["env_steps"] for rows in seeds],
+                   "final_test_success": [rows[-1]["test_success"] for rows in seeds],
+                   "best_test_success": [max(r["test_success"] for r in rows) for rows in seeds]}
+               for v, seeds in results.items()}
+    (args.out / f"{stem}.json").write_text(json.dumps({"budget_epochs": args.epochs, "variants": summary},
+                                                      indent=2) + "\n")
     print(json.dumps(summary, indent=2))
     return 0
 
