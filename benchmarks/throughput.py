@@ -89,8 +89,8 @@ def matmul_flops_per_second(threads: int, n: int = 1024, reps: int = 20) -> floa
     return 2.0 * n**3 * reps / (time.perf_counter() - t0)
 
 
-def updates_per_second(preset: str, threads: int, n: int) -> tuple[float, float]:
-    cfg = her_preset(ENV_ID, preset)
+def updates_per_second(preset: str, threads: int, n: int, bf16: bool = False) -> tuple[float, float]:
+    cfg = her_preset(ENV_ID, preset).replace(bf16_matmuls=bf16)
     torch.set_num_threads(threads)
     agent, dims = agent_for_env(cfg, ENV_ID)
     rng = np.random.default_rng(0)
@@ -126,11 +126,12 @@ def main(argv: list[str] | None = None) -> int:
            for w in sorted({1, args.workers})}
     matmul = spread([matmul_flops_per_second(args.threads) for _ in r])
     updates = {}
-    for preset in ("baselines", "fast"):
-        runs = [updates_per_second(preset, args.threads, args.updates) for _ in r]
+    for name, preset, bf16 in (("baselines", "baselines", False), ("fast", "fast", False),
+                               ("fast-bf16", "fast", True)):
+        runs = [updates_per_second(preset, args.threads, args.updates, bf16) for _ in r]
         ups, flops = spread([x[0] for x in runs]), runs[0][1]
-        floor_ups = matmul["median"] / flops
-        updates[preset] = {"batch_size": her_preset(ENV_ID, preset).batch_size, "updates_per_s": ups,
+        floor_ups = matmul["median"] / flops  # (the float32 floor, for bf16 too)
+        updates[name] = {"batch_size": her_preset(ENV_ID, preset).batch_size, "updates_per_s": ups,
                            "gflop_per_update": flops / 1e9, "flop_floor_updates_per_s": floor_ups,
                            "ratio_to_floor": floor_ups / ups["median"]}
     physics_sps = 1.0 / floor["median"]

@@ -125,6 +125,10 @@ class HERConfig:
     terminal_on_timeout: bool = False
     """Ablation only: wrongly treat the last step of each episode as terminal."""
     torch_threads: int = 2
+    bf16_matmuls: bool = False
+    """Mixed precision for the updates: matmuls in bfloat16 (torch.autocast), weights, losses
+    and Adam in float32. 1.4x faster updates on this machine's AMX CPU; not yet validated on
+    Push, so off by default (benchmarks/RESULTS.md, Performance)."""
 
     def __post_init__(self) -> None:
         from her_lab.her import GoalStrategy

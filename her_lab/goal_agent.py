@@ -36,7 +36,8 @@ class GoalAgent:
         critic = MLPCritic(in_dim, low.numel(), cfg.hidden_sizes, (high - low) / 2)
         clip = (-1.0 / (1.0 - cfg.gamma), 0.0) if cfg.clip_return else None
         self.ddpg = DDPG(actor, critic, actor_lr=cfg.actor_lr, critic_lr=cfg.critic_lr,
-                         gamma=cfg.gamma, target_clip=clip, action_l2=cfg.action_l2, device=device)
+                         gamma=cfg.gamma, target_clip=clip, action_l2=cfg.action_l2, device=device,
+                         bf16_matmuls=cfg.bf16_matmuls)
 
     # ------------------------------------------------------------------ inputs
     def inputs(self, obs: np.ndarray, goal: np.ndarray) -> np.ndarray:

@@ -20,7 +20,7 @@ def test_throughput_smoke(tmp_path):
     assert proc.returncode == 0, proc.stderr
     data = json.loads(out.read_text())
     assert data["physics_floor_steps_per_s_per_core"] > 0
-    assert set(data["updates"]) == {"baselines", "fast"}
+    assert set(data["updates"]) == {"baselines", "fast", "fast-bf16"}
     assert all(v["updates_per_s"]["median"] > 0 for v in data["updates"].values())
 
 
