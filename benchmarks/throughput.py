@@ -14,9 +14,7 @@ Medians over --repeats runs, with min-max. The machine is noisy: compare ratios.
 from __future__ import annotations
 
 import argparse
-import json
 import os
-import statistics
 import sys
 import time
 from pathlib import Path
@@ -25,6 +23,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
+from common import spread, write_result  # noqa: E402
 
 from her_lab.config import her_preset  # noqa: E402
 from her_lab.envs import make_env, make_vector_env  # noqa: E402
@@ -32,10 +31,6 @@ from her_lab.her import HERBatch  # noqa: E402
 from her_lab.train_her import agent_for_env  # noqa: E402
 
 ENV_ID = "FetchPush-v4"
-
-
-def spread(values: list[float]) -> dict[str, float]:
-    return {"median": statistics.median(values), "min": min(values), "max": max(values)}
 
 
 def physics_floor_seconds_per_step(env_id: str, steps: int) -> float:
@@ -143,9 +138,7 @@ def main(argv: list[str] | None = None) -> int:
         "matmul_gflop_per_s": {k: v / 1e9 for k, v in matmul.items()},
         "updates": updates,
     }
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(result, indent=2) + "\n")
-    print(json.dumps(result, indent=2))
+    write_result(result, args.out)
     return 0
 
 

@@ -27,7 +27,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import statistics
 import subprocess
 import sys
 import time
@@ -38,14 +37,11 @@ from typing import Any
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 import numpy as np  # noqa: E402
+from common import spread, write_result  # noqa: E402
 
 ENV_ID = "FetchPush-v4"
 THRESHOLD = -200.0
 HERE = Path(__file__).resolve().parent
-
-
-def spread(values: list[float]) -> dict[str, float]:
-    return {"median": statistics.median(values), "min": min(values), "max": max(values), "n": len(values)}
 
 
 # ---------------------------------------------------------------------------- the shared setup
@@ -187,7 +183,6 @@ class _SB3Actor:
 
 
 def pendulum_her_lab(seed: int, max_steps: int) -> dict[str, Any]:
-    sys.path.insert(0, str(HERE))
     from pendulum_ddpg import first_crossing
 
     from her_lab.config import ddpg_preset
@@ -342,9 +337,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     args.out = args.out or HERE / "results" / f"sb3_{args.command}.json"
     result = {"throughput": cmd_throughput, "pendulum": cmd_pendulum, "push": cmd_push}[args.command](args)
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(result, indent=2) + "\n")
-    print(json.dumps(result, indent=2))
+    write_result(result, args.out)
     return 0
 
 
