@@ -173,9 +173,9 @@ def make_vector_env(
         def thunk() -> gym.Env:
             import torch
 
-            if os.getpid() != parent_pid:  # a worker process: Ctrl+C is the parent's to handle
-                signal.signal(signal.SIGINT, signal.SIG_IGN)
-            torch.set_num_threads(1)
+            if os.getpid() != parent_pid:  # a worker process (AsyncVectorEnv calls one thunk in the parent)
+                signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl+C is the parent's to handle
+                torch.set_num_threads(1)  # one core per env; the learner's threads stay as they are
             env = make_env(env_id)
             if grasped_start_prob > 0:
                 env = GraspedStart(env, grasped_start_prob)

@@ -73,6 +73,24 @@ def test_training_needs_no_gl_at_all(tmp_path):
     assert done.returncode == 0, done.stderr
 
 
+@pytest.mark.parametrize("workers", [1, 2])
+def test_vector_envs_leave_the_learners_threads_alone(workers):
+    """Workers run on one thread each; the process that builds them keeps its own count
+    (AsyncVectorEnv calls one env factory in the parent: it once halved the learner)."""
+    import torch
+
+    from her_lab.envs import close_quietly, make_vector_env
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(2)
+    try:
+        envs = make_vector_env("FetchReach-v4", workers, seed=0)
+        close_quietly(envs)
+        assert torch.get_num_threads() == 2
+    finally:
+        torch.set_num_threads(before)
+
+
 def test_non_goal_env_is_refused_by_her():
     env = make_env("Pendulum-v1")
     with pytest.raises(EnvError, match="not a goal env"):
