@@ -121,7 +121,7 @@ def train_her(
     def deterministic(o: np.ndarray, g: np.ndarray) -> np.ndarray:
         return agent.act(o, g)
 
-    epoch, cycle = start_epoch, 0
+    epoch, cycle, checkpointed = start_epoch, 0, start_epoch
     try:
         for epoch in range(start_epoch, cfg.epochs):
             losses: list[dict[str, float]] = []
@@ -148,6 +148,7 @@ def train_her(
             if run_dir is not None:
                 save_her_run(run_dir, env_id, cfg, dims, agent, buffer, rng, metrics, seed, command,
                              epoch + 1, env_steps, row["wall_time"])
+                checkpointed = epoch + 1
     except KeyboardInterrupt:
         # Ctrl+C: keep the agent of this moment (for eval/record/view) beside checkpoint.pt,
         # which stays the last completed epoch that --resume continues from.
@@ -158,9 +159,9 @@ def train_her(
                             "interrupted_in_epoch": epoch + 1, "interrupted_in_cycle": cycle + 1}
             runs.atomic_torch_save(_her_checkpoint(env_id, cfg, dims, agent, metrics, seed, command, progress_now),
                                    saved)
-        raise runs.TrainingInterrupted(
-            saved, f"--resume continues from epoch {len(metrics)}, the last completed one ({runs.CHECKPOINT})"
-        ) from None
+        next_step = (f"--resume continues from epoch {checkpointed}, the last one checkpointed ({runs.CHECKPOINT})"
+                     if run_dir is not None else "nothing was saved (no run directory)")
+        raise runs.TrainingInterrupted(saved, next_step) from None
     finally:
         bar.close()
         close_quietly(train_envs)

@@ -39,7 +39,13 @@ def test_ablation_and_summary_smoke(tmp_path):
     assert proc.returncode == 0, proc.stderr
     assert (tmp_path / "FetchReach-v4.png").stat().st_size > 0
     summary = json.loads((tmp_path / "FetchReach-v4.json").read_text())
-    assert set(summary) == {"future", "none"}
+    assert summary["budget_epochs"] == 1 and set(summary["variants"]) == {"future", "none"}
+    assert summary["variants"]["none"]["epochs_done"] == [1]
+    # --plot-only trains nothing and summarises what exists
+    proc = run("benchmarks/ablation.py", "FetchReach-v4", "--variants", "future", "none", "final", "--seeds", "0",
+               "--epochs", "1", "--out", str(tmp_path), "--plot-only")
+    assert proc.returncode == 0, proc.stderr
+    assert set(json.loads((tmp_path / "FetchReach-v4.json").read_text())["variants"]) == {"future", "none"}
     proc = run("benchmarks/summarize_run.py", str(tmp_path / "FetchReach-v4" / "future-seed0"))
     assert proc.returncode == 0 and "| epoch |" in proc.stdout
 
