@@ -170,12 +170,12 @@ def cmd_train(args: argparse.Namespace) -> int:
         from her_lab.train_her import train_her
 
         cfg = _apply_overrides(_her_config(args), args.set)
-        if args.resume:
+        resume = runs.prepare_run_dir(run_dir, args.resume, args.force)
+        if resume:
             ckpt = runs.load_checkpoint(run_dir / runs.CHECKPOINT, args.env_id)
             saved = config_from_dict("her", ckpt["config"])
             cfg = saved.replace(epochs=args.epochs or saved.epochs)
-        runs.prepare_run_dir(run_dir, args.resume, args.force)
-        result = train_her(args.env_id, cfg, args.seed, run_dir, args.resume, not args.no_progress, device, command)
+        result = train_her(args.env_id, cfg, args.seed, run_dir, resume, not args.no_progress, device, command)
         last = result.metrics[-1] if result.metrics else {}
         print(f"done: epoch {last.get('epoch')}, test success {last.get('test_success')}, "
               f"{last.get('env_steps')} env steps, {last.get('wall_time')} s; run dir {run_dir}")
@@ -185,9 +185,10 @@ def cmd_train(args: argparse.Namespace) -> int:
     if any(getattr(args, n) is not None for n in ("strategy", "k", "epochs", "cycles", "workers")):
         raise UsageError(f"--strategy/--k/--epochs/--cycles/--workers are HER options; {args.env_id} trains with DDPG")
     cfg = _apply_overrides(ddpg_config_from_args(args), args.set)
-    runs.prepare_run_dir(run_dir, args.resume, args.force)
-    result = train_ddpg(args.env_id, cfg, args.seed, run_dir, not args.no_progress, device, command,
-                        resume=args.resume)
+    if args.resume:
+        raise UsageError("--resume is for HER runs; a DDPG run takes minutes, start it again (--force)")
+    runs.prepare_run_dir(run_dir, resume=False, force=args.force)
+    result = train_ddpg(args.env_id, cfg, args.seed, run_dir, not args.no_progress, device, command)
     print(f"done: final evaluation return {result.final_eval['mean_return']:.1f} "
           f"± {result.final_eval['std_return']:.1f}; run dir {run_dir}")
     return 0

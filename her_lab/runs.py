@@ -13,6 +13,7 @@ import errno
 import json
 import os
 import pickle
+import sys
 import zipfile
 from collections.abc import Iterator
 from pathlib import Path
@@ -56,13 +57,21 @@ class TrainingInterrupted(KeyboardInterrupt):
         return f"interrupted: {where}{self.next_step}"
 
 
-def prepare_run_dir(run_dir: Path, resume: bool, force: bool = False) -> None:
-    """Create ``run_dir``; refuse to mix a new run into an old one's files."""
+def prepare_run_dir(run_dir: Path, resume: bool, force: bool = False) -> bool:
+    """Create ``run_dir``; refuse to mix a new run into an old one's files.
+
+    Returns whether there is a checkpoint to resume from: ``--resume`` on a run that was
+    stopped before its first checkpoint (only run files, no checkpoint.pt) starts it afresh.
+    """
     run_dir = Path(run_dir)
     if resume:
-        if not (run_dir / CHECKPOINT).exists():
+        if (run_dir / CHECKPOINT).exists():
+            return True
+        if not run_dir.is_dir() or not all(_is_run_file(f.name) for f in run_dir.iterdir()):
             raise RunDirError(f"--resume: no {CHECKPOINT} in {run_dir}; start without --resume")
-        return
+        print(f"note: {run_dir} was stopped before its first checkpoint; starting it again from the beginning",
+              file=sys.stderr)
+        force = True
     if run_dir.exists() and any(run_dir.iterdir()) and not force:
         raise RunDirError(
             f"run directory {run_dir} is not empty; pass --resume to continue it, "
@@ -71,8 +80,16 @@ def prepare_run_dir(run_dir: Path, resume: bool, force: bool = False) -> None:
     run_dir.mkdir(parents=True, exist_ok=True)
     for name in (CHECKPOINT, INTERRUPTED, METRICS, CONFIG, CURVE):
         (run_dir / name).unlink(missing_ok=True)
-    for stale in run_dir.glob("resume_state*.pt"):
+    for stale in [*run_dir.glob("resume_state*.pt"), *run_dir.glob("*.tmp")]:
         stale.unlink()
+    return False
+
+
+def _is_run_file(name: str) -> bool:
+    """A file a her_lab run writes (or is writing) in its run directory."""
+    stem = name.removesuffix(".tmp")
+    return stem in (CHECKPOINT, INTERRUPTED, METRICS, CONFIG, CURVE) or (
+        stem.startswith("resume_state") and stem.endswith(".pt"))
 
 
 class DiskFullError(RunDirError):

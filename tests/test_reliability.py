@@ -29,7 +29,7 @@ def test_sigkill_at_random_moments_then_resume(tmp_path):
     rng = random.Random(7)
     kills = 0
     for _ in range(3):
-        proc = start(run_dir, resume=(run_dir / runs.CHECKPOINT).exists())
+        proc = start(run_dir, resume=run_dir.exists())  # what a user does: --resume, whatever was killed
         time.sleep(rng.uniform(3.0, 9.0))
         if proc.poll() is None:
             proc.send_signal(signal.SIGKILL)
@@ -40,7 +40,7 @@ def test_sigkill_at_random_moments_then_resume(tmp_path):
             rows = runs.read_metrics(run_dir / runs.METRICS)
             assert [r["epoch"] for r in rows] == list(range(1, len(rows) + 1)), "no partial or repeated rows"
     assert kills >= 1
-    proc = start(run_dir, resume=(run_dir / runs.CHECKPOINT).exists())  # finish the run
+    proc = start(run_dir, resume=True)  # finish the run
     _, err = proc.communicate(timeout=300)
     assert proc.returncode == 0, err
     rows = runs.read_metrics(run_dir / runs.METRICS)
@@ -94,6 +94,23 @@ def test_sigint_leaves_a_usable_run(tmp_path, workers):
     now = runs.load_checkpoint(run_dir / runs.INTERRUPTED)  # saved on the way out
     assert now["progress"]["epoch"] >= 1 and "interrupted_in_epoch" in now["progress"]
     assert os.path.getsize(run_dir / runs.METRICS) > 0
+
+
+def test_resume_of_a_run_killed_before_its_first_checkpoint_starts_it_again(tmp_path, capsys):
+    run_dir = tmp_path / "run"
+    run_dir.mkdir()
+    (run_dir / runs.CONFIG).write_text("{}")  # what a run writes first
+    (run_dir / "resume_state-0001.pt.tmp").write_bytes(b"half")  # killed while writing
+    assert runs.prepare_run_dir(run_dir, resume=True) is False
+    assert "starting it again from the beginning" in capsys.readouterr().err
+    assert not any(run_dir.iterdir())
+    assert runs.prepare_run_dir(run_dir, resume=True) is False  # killed before it wrote anything
+    with pytest.raises(runs.RunDirError, match="no checkpoint.pt"):
+        runs.prepare_run_dir(tmp_path / "never-ran", resume=True)
+    (run_dir / "notes.txt").write_text("mine")  # not a run directory: nothing is deleted
+    with pytest.raises(runs.RunDirError, match="no checkpoint.pt"):
+        runs.prepare_run_dir(run_dir, resume=True)
+    assert (run_dir / "notes.txt").exists()
 
 
 def test_ctrl_c_in_a_ddpg_run_saves_the_agent(tmp_path, monkeypatch):

@@ -298,10 +298,13 @@ def test_a_replaced_recording_file_is_reloaded_and_a_broken_one_is_not(rec: Reco
         v.play()  # replaced mid-playback
         three = record_episodes("random", "FetchPush-v4", episodes=3, seed=7)
         three.save(path)
-        assert _wait_for(lambda: v.recording.n_episodes == 3), v.reload_status
-        assert len(v._gui["episode"].options) == 3
+        assert _wait_for(lambda: v.reload_status.startswith("reloaded")), v.reload_status
+        assert v.recording.n_episodes == 3 and len(v._gui["episode"].options) == 3
+        assert v.playing  # the reload did not stop playback
+        v.pause()  # (to compare the scene with a step that does not move)
         np.testing.assert_allclose(v.scene.goal.position, three.desired_goal[1, v.step], atol=1e-6)
-        assert v.episode == 1 and v.playing  # where the learner was, still playing
+        assert v.episode == 1  # where the learner was
+        v.play()
 
         path.write_bytes(b"not a recording")  # e.g. a copy cut short
         assert _wait_for(lambda: v.reload_status.startswith("kept the previous recording"))

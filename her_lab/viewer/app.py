@@ -374,6 +374,8 @@ class ReplayViewer:
             try:
                 self.set_step(nxt)
             except Exception as err:  # keep the thread alive; say what went wrong
+                if self._stop.is_set():
+                    return  # close() ran while this step was being drawn
                 print(f"her_lab viewer: playback stopped: {type(err).__name__}: {err}")
                 self.playing = False
 
