@@ -44,7 +44,14 @@ def run_variant(env_id: str, variant: str, seed: int, epochs: int, out: Path, ex
     return run_dir
 
 
-def plot(env_id: str, results: dict[str, list[list[dict]]], path: Path, smooth: int = 1) -> None:
+def _label(variant: str, n: int, seeds: list[int] | None) -> str:
+    if seeds:
+        return f"{variant} (seed{'s' * (len(seeds) > 1)} {', '.join(map(str, seeds))})"
+    return f"{variant} ({n} seed{'s' * (n > 1)})"
+
+
+def plot(env_id: str, results: dict[str, list[list[dict]]], path: Path, smooth: int = 1,
+         seeds_of: dict[str, list[int]] | None = None) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -60,7 +67,7 @@ def plot(env_id: str, results: dict[str, list[list[dict]]], path: Path, smooth: 
                 success = np.convolve(success, np.ones(smooth) / smooth, mode="valid")
                 steps = steps[smooth - 1:]
             ax.plot(steps, success, color=color, lw=1.4, ls=("-", "--", ":")[j % 3],
-                    label=f"{variant} ({len(seeds)} seed{'s' * (len(seeds) > 1)})" if j == 0 else None)
+                    label=_label(variant, len(seeds), (seeds_of or {}).get(variant)) if j == 0 else None)
     ax.set_xlabel("env steps")
     ax.set_ylabel("test success rate")
     ax.set_title(f"DDPG + HER on {env_id}: ablation at an equal budget")
@@ -92,14 +99,16 @@ def main(argv: list[str] | None = None) -> int:
             if not args.plot_only:
                 run_variant(args.env_id, variant, seed, args.epochs, args.out, extra)
     results: dict[str, list[list[dict]]] = {}
+    seeds_of: dict[str, list[int]] = {}
     for variant in args.variants:
         found = [args.out / args.env_id / f"{variant}-seed{s}" / METRICS for s in args.seeds]
         rows = [read_metrics(f)[: args.epochs] for f in found if f.exists()]  # the equal budget
         if rows:
             results[variant] = rows
+            seeds_of[variant] = [s for s, f in zip(args.seeds, found) if f.exists()]
     stem = args.name or args.env_id
-    plot(args.env_id, results, args.out / f"{stem}.png", args.smooth)
-    summary = {v: {"epochs_done": [len(rows) for rows in seeds],
+    plot(args.env_id, results, args.out / f"{stem}.png", args.smooth, seeds_of)
+    summary = {v: {"seeds": seeds_of[v], "epochs_done": [len(rows) for rows in seeds],
                    "env_steps": [rows[-1]["env_steps"] for rows in seeds],
                    "final_test_success": [rows[-1]["test_success"] for rows in seeds],
                    "best_test_success": [max(r["test_success"] for r in rows) for rows in seeds]}
