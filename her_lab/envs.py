@@ -192,13 +192,24 @@ def make_vector_env(
     return gym.vector.AsyncVectorEnv(fns, autoreset_mode=mode, context="fork")
 
 
-def close_quietly(env: gym.Env | gym.vector.VectorEnv) -> None:
-    """Close an env whose worker processes may already be gone (Ctrl+C, a kill)."""
-    try:
+def close_quietly(env: gym.Env | gym.vector.VectorEnv, timeout: float = 10.0) -> None:
+    """Close an env whose worker processes may already be gone (Ctrl+C, a kill).
+
+    Interrupted in the middle of a step, an AsyncVectorEnv would wait for that step's
+    reply, which Ctrl+C may have cut in half: its workers are terminated instead.
+    """
+    if not isinstance(env, gym.vector.AsyncVectorEnv):
         env.close()
-    except (BrokenPipeError, EOFError, ConnectionResetError, OSError):
-        if isinstance(env, gym.vector.AsyncVectorEnv):
-            env.close(terminate=True)
+        return
+    from gymnasium.vector.async_vector_env import AsyncState
+
+    if env._state != AsyncState.DEFAULT:  # a step (or reset) was still waiting for its reply
+        env.close(terminate=True)
+        return
+    try:
+        env.close(timeout=timeout)
+    except (BrokenPipeError, EOFError, ConnectionResetError, OSError, TimeoutError):
+        env.close(terminate=True)
 
 
 def env_dims(env: gym.Env) -> dict[str, int]:
