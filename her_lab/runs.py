@@ -31,6 +31,9 @@ RESUME_STATE = "resume_state-{epoch:04d}.pt"
 METRICS = "metrics.csv"
 CONFIG = "config.json"
 CURVE = "learning_curve.png"
+RUN_FILES = (CHECKPOINT, INTERRUPTED, METRICS, CONFIG, CURVE)
+RESUME_STATES = "resume_state*.pt"
+"""Glob of the resume states in a run directory (and of the pre-0.2 resume_state.pt)."""
 
 
 class CheckpointError(ValueError):
@@ -78,9 +81,9 @@ def prepare_run_dir(run_dir: Path, resume: bool, force: bool = False) -> bool:
             "--force to overwrite it, or choose another --run-dir"
         )
     run_dir.mkdir(parents=True, exist_ok=True)
-    for name in (CHECKPOINT, INTERRUPTED, METRICS, CONFIG, CURVE):
+    for name in RUN_FILES:
         (run_dir / name).unlink(missing_ok=True)
-    for stale in [*run_dir.glob("resume_state*.pt"), *run_dir.glob("*.tmp")]:
+    for stale in [*run_dir.glob(RESUME_STATES), *run_dir.glob("*.tmp")]:
         stale.unlink()
     return False
 
@@ -88,8 +91,7 @@ def prepare_run_dir(run_dir: Path, resume: bool, force: bool = False) -> bool:
 def _is_run_file(name: str) -> bool:
     """A file a her_lab run writes (or is writing) in its run directory."""
     stem = name.removesuffix(".tmp")
-    return stem in (CHECKPOINT, INTERRUPTED, METRICS, CONFIG, CURVE) or (
-        stem.startswith("resume_state") and stem.endswith(".pt"))
+    return stem in RUN_FILES or Path(stem).match(RESUME_STATES)
 
 
 class DiskFullError(RunDirError):

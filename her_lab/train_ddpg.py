@@ -72,8 +72,7 @@ def to_tensors(batch: dict[str, np.ndarray], device: torch.device) -> dict[str, 
 
 
 def train_ddpg(env_id: str, cfg: DDPGConfig, seed: int = 0, run_dir: Path | None = None,
-               progress: bool = True, device: str = "cpu", command: str = "",
-               resume: bool = False) -> DDPGRun:
+               progress: bool = True, device: str = "cpu", command: str = "") -> DDPGRun:
     """Train DDPG for ``cfg.total_steps`` steps; evaluate every ``cfg.eval_every`` steps."""
     check_env_id(env_id)
     torch.set_num_threads(cfg.torch_threads)
@@ -82,8 +81,6 @@ def train_ddpg(env_id: str, cfg: DDPGConfig, seed: int = 0, run_dir: Path | None
     env, eval_env = make_env(env_id), make_env(env_id)
     env.action_space.seed(seed)
     agent = make_ddpg_agent(cfg, env, device)
-    if resume:
-        raise runs.RunDirError("--resume is for HER runs; a DDPG run is short, start it again")
     act_dim = env.action_space.shape[0]
     low, high = env.action_space.low, env.action_space.high
     half_range = (high - low) / 2

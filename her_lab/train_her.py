@@ -257,7 +257,7 @@ def save_her_run(run_dir: Path, env_id: str, cfg: HERConfig, dims: dict[str, int
     progress = {"epoch": epoch, "env_steps": env_steps, "wall_time": wall_time, "resume_state": state_name}
     ckpt = _her_checkpoint(env_id, cfg, dims, agent, metrics, seed, command, progress)
     runs.atomic_torch_save(ckpt, run_dir / runs.CHECKPOINT)
-    for old_state in run_dir.glob("resume_state*.pt"):
+    for old_state in run_dir.glob(runs.RESUME_STATES):
         if old_state.name != state_name:
             old_state.unlink(missing_ok=True)
     runs.write_metrics(metrics, run_dir / runs.METRICS)

@@ -236,8 +236,7 @@ class ReplayViewer:
                 self.callbacks = agent_callbacks(self._agent, recording)
             self._plots.clear()
             self._grid = goal_grid(recording)
-            self._episode_labels = [f"{e}: {'success' if s else 'failure'}"
-                                    for e, s in enumerate(recording.final_success)]
+            self._episode_labels = _episode_labels(recording)
             self.episode = min(self.episode, recording.n_episodes - 1)
             self._gui["episode"].options = self._episode_labels
             self._gui["episode"].value = self._episode_labels[self.episode]
@@ -383,8 +382,7 @@ class ReplayViewer:
     def _build_gui(self) -> None:
         from her_lab.viewer import gui
 
-        self._episode_labels = [f"{e}: {'success' if s else 'failure'}"
-                                for e, s in enumerate(self.recording.final_success)]
+        self._episode_labels = _episode_labels(self.recording)
         self._gui = gui.build(self)
 
 
@@ -394,3 +392,8 @@ def _file_signature(path: Path) -> tuple[int, int] | None:
     except OSError:
         return None
     return st.st_mtime_ns, st.st_size
+
+
+def _episode_labels(recording: Recording) -> list[str]:
+    """The episode selector's entries: "3: success"."""
+    return [f"{e}: {'success' if s else 'failure'}" for e, s in enumerate(recording.final_success)]
