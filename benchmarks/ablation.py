@@ -78,6 +78,47 @@ def plot(env_id: str, results: dict[str, list[list[dict]]], path: Path, smooth: 
     fig.savefig(path)
 
 
+def steps_to_reach(rows: list[dict], level: float, smooth: int) -> float | None:
+    """Env steps at the first epoch whose moving average (over ``smooth`` epochs) of test
+    success is >= level; None if it never gets there. One noisy epoch of 20 episodes does
+    not count as reaching it."""
+    success = np.array([r["test_success"] for r in rows])
+    if len(success) < smooth:
+        return None
+    average = np.convolve(success, np.ones(smooth) / smooth, mode="valid")
+    hits = np.flatnonzero(average >= level)
+    return float(rows[hits[0] + smooth - 1]["env_steps"]) if len(hits) else None
+
+
+def summarise(seeds: list[list[dict]], seed_ids: list[int], smooth: int) -> dict:
+    """Per seed: how far the run got, its test success over the last 5 epochs (100 test
+    episodes, less noisy than the last epoch's 20), its best epoch, and when it reached
+    0.5 and 0.9."""
+    return {"seeds": seed_ids,
+            "epochs_done": [len(rows) for rows in seeds],
+            "env_steps": [rows[-1]["env_steps"] for rows in seeds],
+            "final_test_success": [rows[-1]["test_success"] for rows in seeds],
+            "last5_test_success": [float(np.mean([r["test_success"] for r in rows[-5:]])) for rows in seeds],
+            "best_test_success": [max(r["test_success"] for r in rows) for rows in seeds],
+            "steps_to_0.5": [steps_to_reach(rows, 0.5, smooth) for rows in seeds],
+            "steps_to_0.9": [steps_to_reach(rows, 0.9, smooth) for rows in seeds]}
+
+
+def markdown_table(summary: dict[str, dict], smooth: int) -> str:
+    """The summary as the table benchmarks/RESULTS.md shows, one cell per seed (a . b)."""
+    def cells(values: list, fmt) -> str:
+        return " · ".join("never" if v is None else fmt(v) for v in values)
+
+    lines = [f"| variant | seeds | env steps | test success, last 5 epochs | steps to 0.5 ({smooth}-epoch mean) "
+             f"| steps to 0.9 |", "|---|---|---|---|---|---|"]
+    for variant, s in summary.items():
+        kilo = lambda v: f"{v / 1000:.0f}k"
+        lines.append(f"| `{variant}` | {', '.join(map(str, s['seeds']))} | {cells(s['env_steps'], kilo)} "
+                     f"| {cells(s['last5_test_success'], lambda v: f'{v:.2f}')} "
+                     f"| {cells(s['steps_to_0.5'], kilo)} | {cells(s['steps_to_0.9'], kilo)} |")
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("env_id")
@@ -106,16 +147,16 @@ def main(argv: list[str] | None = None) -> int:
         if rows:
             results[variant] = rows
             seeds_of[variant] = [s for s, f in zip(args.seeds, found) if f.exists()]
+    if not results:
+        print(f"no runs of {args.env_id} under {args.out} for variants {args.variants} and seeds {args.seeds}; "
+              "run without --plot-only to train them", file=sys.stderr)
+        return 1
     stem = args.name or args.env_id
     plot(args.env_id, results, args.out / f"{stem}.png", args.smooth, seeds_of)
-    summary = {v: {"seeds": seeds_of[v], "epochs_done": [len(rows) for rows in seeds],
-                   "env_steps": [rows[-1]["env_steps"] for rows in seeds],
-                   "final_test_success": [rows[-1]["test_success"] for rows in seeds],
-                   "best_test_success": [max(r["test_success"] for r in rows) for rows in seeds]}
-               for v, seeds in results.items()}
-    (args.out / f"{stem}.json").write_text(json.dumps({"budget_epochs": args.epochs, "variants": summary},
-                                                      indent=2) + "\n")
-    print(json.dumps(summary, indent=2))
+    summary = {v: summarise(seeds, seeds_of[v], args.smooth) for v, seeds in results.items()}
+    (args.out / f"{stem}.json").write_text(json.dumps({"budget_epochs": args.epochs, "smooth": args.smooth,
+                                                       "variants": summary}, indent=2) + "\n")
+    print(markdown_table(summary, args.smooth))
     return 0
 
 

@@ -40,12 +40,17 @@ def test_ablation_and_summary_smoke(tmp_path):
     assert (tmp_path / "FetchReach-v4.png").stat().st_size > 0
     summary = json.loads((tmp_path / "FetchReach-v4.json").read_text())
     assert summary["budget_epochs"] == 1 and set(summary["variants"]) == {"future", "none"}
-    assert summary["variants"]["none"]["epochs_done"] == [1]
+    none = summary["variants"]["none"]
+    assert none["epochs_done"] == [1]
+    assert none["last5_test_success"] == [none["final_test_success"][0]]  # one epoch: its own mean
+    assert "| `none` | 0 | 1k |" in proc.stdout  # the markdown table RESULTS.md shows
     # --plot-only trains nothing and summarises what exists
     proc = run("benchmarks/ablation.py", "FetchReach-v4", "--variants", "future", "none", "final", "--seeds", "0",
                "--epochs", "1", "--out", str(tmp_path), "--plot-only")
     assert proc.returncode == 0, proc.stderr
     assert set(json.loads((tmp_path / "FetchReach-v4.json").read_text())["variants"]) == {"future", "none"}
+    proc = run("benchmarks/ablation.py", "FetchPush-v4", "--seeds", "0", "--out", str(tmp_path), "--plot-only")
+    assert proc.returncode == 1 and "no runs of FetchPush-v4" in proc.stderr
     proc = run("benchmarks/summarize_run.py", str(tmp_path / "FetchReach-v4" / "future-seed0"))
     assert proc.returncode == 0 and "| epoch |" in proc.stdout
 
@@ -63,3 +68,15 @@ def test_sb3_comparison_smoke(tmp_path):
     proc = run("benchmarks/vs_sb3.py", "pendulum", "--seeds", "0", "--max-steps", "1000", "--out", str(out))
     assert proc.returncode == 0, proc.stderr
     assert {r["impl"] for r in json.loads(out.read_text())["runs"]} == {"her_lab", "sb3"}
+
+
+def test_ablation_steps_to_reach_ignores_a_lone_lucky_epoch():
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    from ablation import steps_to_reach
+
+    curve = [0.0, 1.0, 0.0, 0.0, 0.6, 0.6, 0.6, 1.0, 1.0, 1.0]
+    rows = [{"env_steps": 1000.0 * (i + 1), "test_success": s} for i, s in enumerate(curve)]
+    assert steps_to_reach(rows, 0.5, smooth=1) == 2000  # the lucky epoch
+    assert steps_to_reach(rows, 0.5, smooth=3) == 7000  # 3 epochs averaging >= 0.5 end at epoch 7
+    assert steps_to_reach(rows, 0.9, smooth=3) == 10000
+    assert steps_to_reach(rows[:2], 0.5, smooth=3) is None  # too short to average
