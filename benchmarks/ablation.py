@@ -109,10 +109,12 @@ def markdown_table(summary: dict[str, dict], smooth: int) -> str:
     def cells(values: list, fmt) -> str:
         return " · ".join("never" if v is None else fmt(v) for v in values)
 
+    def kilo(v: float) -> str:
+        return f"{v / 1000:.0f}k"
+
     lines = [f"| variant | seeds | env steps | test success, last 5 epochs | steps to 0.5 ({smooth}-epoch mean) "
              f"| steps to 0.9 |", "|---|---|---|---|---|---|"]
     for variant, s in summary.items():
-        kilo = lambda v: f"{v / 1000:.0f}k"
         lines.append(f"| `{variant}` | {', '.join(map(str, s['seeds']))} | {cells(s['env_steps'], kilo)} "
                      f"| {cells(s['last5_test_success'], lambda v: f'{v:.2f}')} "
                      f"| {cells(s['steps_to_0.5'], kilo)} | {cells(s['steps_to_0.9'], kilo)} |")

@@ -1,8 +1,10 @@
 """Throughput against the machine's floors, measured in one run.
 
 1. Environment: Fetch env steps/s with 1 and W workers (her_lab's vector envs, a fixed
-   random policy), beside the physics floor: the time of the env's ``n_substeps`` calls to
-   ``mujoco.mj_step`` measured on the same model.
+   random policy), beside the physics floor: the time spent inside ``mujoco.mj_step`` by
+   an env taking the same random steps and resets, per env step. (Physics cost depends on
+   the state: from the reset pose it is about twice the cost of the arm moving, and each
+   reset itself runs 10 steps' worth of physics, so the floor is timed on real steps.)
 2. Updates: DDPG + HER updates/s at each preset's network and batch size, beside the FLOP
    floor: FLOPs per update / a matmul rate measured here, in the same run.
 
@@ -18,6 +20,7 @@ import os
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -33,18 +36,41 @@ from her_lab.train_her import agent_for_env  # noqa: E402
 ENV_ID = "FetchPush-v4"
 
 
-def physics_floor_seconds_per_step(env_id: str, steps: int) -> float:
-    import mujoco
+class _TimedMujoco:
+    """Stands in for the ``mujoco`` module inside one env and times its ``mj_step`` calls."""
 
+    def __init__(self, module: Any):
+        self._module = module
+        self.seconds = 0.0
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._module, name)
+
+    def mj_step(self, *args: Any, **kwargs: Any) -> None:
+        t0 = time.perf_counter()
+        self._module.mj_step(*args, **kwargs)
+        self.seconds += time.perf_counter() - t0
+
+
+def physics_floor_seconds_per_step(env_id: str, steps: int) -> tuple[float, float]:
+    """(physics seconds per env step, wall seconds per env step) of one env in this
+    process taking random actions with a reset every 50 steps: the physics is every
+    ``mj_step`` the env makes, in its steps and in its resets."""
     env = make_env(env_id)
+    timed = _TimedMujoco(env.unwrapped._mujoco)
+    env.unwrapped._mujoco = timed  # gymnasium-robotics' MujocoRobotEnv steps through this attribute
+    rng = np.random.default_rng(0)
+    actions = rng.uniform(-1, 1, (steps, 4)).astype(np.float32)
     env.reset(seed=0)
-    u = env.unwrapped
+    timed.seconds = 0.0
     t0 = time.perf_counter()
-    for _ in range(steps):
-        for _ in range(u.n_substeps):
-            mujoco.mj_step(u.model, u.data)
+    for i in range(steps):
+        env.step(actions[i])
+        if (i + 1) % 50 == 0:
+            env.reset()
+    wall = time.perf_counter() - t0
     env.close()
-    return (time.perf_counter() - t0) / steps
+    return timed.seconds / steps, wall / steps
 
 
 def env_steps_per_second(env_id: str, workers: int, steps: int) -> float:
@@ -116,7 +142,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=Path("benchmarks/results/throughput.json"))
     args = parser.parse_args(argv)
     r = range(args.repeats)
-    floor = spread([physics_floor_seconds_per_step(ENV_ID, args.env_steps) for _ in r])
+    timings = [physics_floor_seconds_per_step(ENV_ID, args.env_steps) for _ in r]
+    floor = spread([physics for physics, _ in timings])
+    inprocess_wall = spread([wall for _, wall in timings])
     env = {w: spread([env_steps_per_second(ENV_ID, w, args.env_steps // w) for _ in r])
            for w in sorted({1, args.workers})}
     matmul = spread([matmul_flops_per_second(args.threads) for _ in r])
@@ -133,6 +161,7 @@ def main(argv: list[str] | None = None) -> int:
     result = {
         "env_id": ENV_ID, "cpu_count": os.cpu_count(), "threads": args.threads,
         "physics_floor_steps_per_s_per_core": physics_sps,
+        "physics_share_of_inprocess_step": floor["median"] / inprocess_wall["median"],
         "env_steps_per_s": {str(w): v for w, v in env.items()},
         "env_ratio_to_floor": {str(w): physics_sps * min(w, os.cpu_count() or 1) / v["median"] for w, v in env.items()},
         "matmul_gflop_per_s": {k: v / 1e9 for k, v in matmul.items()},

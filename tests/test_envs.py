@@ -120,3 +120,40 @@ def test_grasped_start_puts_the_block_between_the_fingers():
     obs, _ = plain.reset(seed=3)
     assert np.linalg.norm(obs["observation"][:3] - obs["achieved_goal"]) > 0.05
     plain.close()
+
+
+
+@pytest.mark.parametrize("env_id", ["FetchPush-v4", "FetchPickAndPlace-v4"])
+def test_cached_joint_lookups_give_bit_identical_episodes(env_id):
+    import gymnasium as gym
+
+    fast = make_env(env_id)  # (which registers the robotics envs)
+    stock = gym.make(env_id)  # the same env without the cache
+    assert type(fast.unwrapped._utils).__name__ == "_CachedJointObs"
+    assert type(stock.unwrapped._utils).__name__ == "module"
+    actions = np.random.default_rng(0).uniform(-1, 1, (120, 4)).astype(np.float32)
+    pairs = [(stock.reset(seed=5)[0], fast.reset(seed=5)[0])]
+    for i, action in enumerate(actions):
+        (o1, r1, te1, tr1, i1), (o2, r2, te2, tr2, i2) = stock.step(action), fast.step(action)
+        assert (r1, te1, tr1, i1) == (r2, te2, tr2, i2)
+        pairs.append((o1, o2))
+        if i == 59:  # and across a reset
+            pairs.append((stock.reset()[0], fast.reset()[0]))
+    for o1, o2 in pairs:
+        for key in o1:
+            assert o1[key].dtype == o2[key].dtype and np.array_equal(o1[key], o2[key]), key
+    if env_id == "FetchPickAndPlace-v4":  # its fingers (the joints read through the cache) moved
+        assert np.ptp([o["observation"][9] for o, _ in pairs]) > 1e-3
+
+
+def test_cached_joint_lookups_fall_back_for_another_joint_list():
+    import gymnasium_robotics.utils.mujoco_utils as stock_utils
+
+    env = make_env("FetchPickAndPlace-v4")
+    env.reset(seed=0)
+    u = env.unwrapped
+    some = [n for n in u._model_names.joint_names if "finger" in n or n.startswith("object")]
+    for names in (some, u._model_names.joint_names):
+        mine = u._utils.robot_get_obs(u.model, u.data, names)
+        theirs = stock_utils.robot_get_obs(u.model, u.data, names)
+        assert all(np.array_equal(a, b) for a, b in zip(mine, theirs, strict=True))
