@@ -84,7 +84,8 @@ def mlp(in_dim: int, hidden: tuple[int, ...], out_dim: int) -> nn.Sequential:
     """Linear -> ReLU for each hidden width, then a linear output layer.
 
     The ReLUs work in place on their Linear's output (which nothing else keeps): the same
-    numbers, one tensor allocation less per layer, ~1.1x faster updates on this CPU.
+    numbers, one tensor allocation less per layer (1.04x and 1.13x faster batch-512
+    updates in two A/B measurements on a loaded machine: a few percent).
     """
     layers: list[nn.Module] = []
     for width in hidden:
