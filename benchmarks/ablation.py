@@ -110,7 +110,7 @@ def markdown_table(summary: dict[str, dict], smooth: int) -> str:
         return " · ".join("never" if v is None else fmt(v) for v in values)
 
     def kilo(v: float) -> str:
-        return f"{v / 1000:.0f}k"
+        return f"{v / 1000:.0f}k" if v >= 10_000 else f"{v:,.0f}"
 
     lines = [f"| variant | seeds | env steps | test success, last 5 epochs | steps to 0.5 ({smooth}-epoch mean) "
              f"| steps to 0.9 |", "|---|---|---|---|---|---|"]

@@ -43,7 +43,7 @@ def test_ablation_and_summary_smoke(tmp_path):
     none = summary["variants"]["none"]
     assert none["epochs_done"] == [1]
     assert none["last5_test_success"] == [none["final_test_success"][0]]  # one epoch: its own mean
-    assert "| `none` | 0 | 1k |" in proc.stdout  # the markdown table RESULTS.md shows
+    assert f"| `none` | 0 | {none['env_steps'][0]:,.0f} |" in proc.stdout  # the table RESULTS.md shows
     # --plot-only trains nothing and summarises what exists
     proc = run("benchmarks/ablation.py", "FetchReach-v4", "--variants", "future", "none", "final", "--seeds", "0",
                "--epochs", "1", "--out", str(tmp_path), "--plot-only")
