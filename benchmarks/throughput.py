@@ -89,14 +89,16 @@ def env_steps_per_second(env_id: str, workers: int, steps: int) -> float:
 
 
 def mlp_update_flops(in_dim: int, act_dim: int, hidden: tuple[int, ...], batch: int) -> float:
-    """Multiply-adds x 2 of one DDPG update: critic fwd+bwd, target actor+critic fwd,
-    actor fwd+bwd through the critic (backward ~ 2x forward)."""
+    """Multiply-adds x 2 of one DDPG update, as ``DDPG.update`` runs it: the critic loss
+    (critic forward + backward for inputs and weights: 3 forwards' worth), the targets
+    (target actor and target critic forward: 1 each), the actor loss (actor forward +
+    backward: 3; critic forward + backward for its inputs only, its weights frozen: 2)."""
     def fwd(i: int, o: int) -> float:
         dims = [i, *hidden, o]
         return 2.0 * batch * sum(a * b for a, b in zip(dims[:-1], dims[1:]))
 
     actor, critic = fwd(in_dim, act_dim), fwd(in_dim + act_dim, 1)
-    return 3 * critic + (actor + critic) + 3 * (actor + critic)
+    return 3 * critic + (actor + critic) + (3 * actor + 2 * critic)
 
 
 def matmul_flops_per_second(threads: int, n: int = 1024, reps: int = 20) -> float:
