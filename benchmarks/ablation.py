@@ -44,6 +44,31 @@ def run_variant(env_id: str, variant: str, seed: int, epochs: int, out: Path, ex
     return run_dir
 
 
+FINAL_EVAL = "final_eval.json"
+
+
+def final_eval(run_dir: Path, budget_epochs: int, episodes: int) -> float | None:
+    """Success of the run's agent at the budget's last epoch on ``episodes`` test episodes
+    (eval seed 0: the same goals for every variant), cached in run_dir/final_eval.json.
+    None when the checkpoint is missing (ablation weights stay local) or from another epoch."""
+    cache = run_dir / FINAL_EVAL
+    if cache.exists():
+        cached = json.loads(cache.read_text())
+        if cached["epoch"] == budget_epochs and cached["episodes"] == episodes:
+            return cached["success_rate"]
+    if not (run_dir / CHECKPOINT).exists():
+        return None
+    from her_lab.evaluate import evaluate_checkpoint
+    from her_lab.runs import load_checkpoint
+
+    if load_checkpoint(run_dir / CHECKPOINT)["progress"]["epoch"] != budget_epochs:
+        return None
+    result = evaluate_checkpoint(run_dir / CHECKPOINT, episodes, seed=0, workers=1)
+    cache.write_text(json.dumps({"epoch": budget_epochs, "episodes": episodes, "seed": 0,
+                                 "success_rate": result["success_rate"]}) + "\n")
+    return result["success_rate"]
+
+
 def _label(variant: str, n: int, seeds: list[int] | None) -> str:
     if seeds:
         return f"{variant} (seed{'s' * (len(seeds) > 1)} {', '.join(map(str, seeds))})"
@@ -90,11 +115,13 @@ def steps_to_reach(rows: list[dict], level: float, smooth: int) -> float | None:
     return float(rows[hits[0] + smooth - 1]["env_steps"]) if len(hits) else None
 
 
-def summarise(seeds: list[list[dict]], seed_ids: list[int], smooth: int) -> dict:
+def summarise(seeds: list[list[dict]], seed_ids: list[int], smooth: int,
+              final_evals: list[float | None] | None = None) -> dict:
     """Per seed: how far the run got, its test success over the last 5 epochs (100 test
-    episodes, less noisy than the last epoch's 20), its best epoch, and when it reached
-    0.5 and 0.9."""
+    episodes, less noisy than the last epoch's 20), its best epoch, when it reached 0.5
+    and 0.9, and its final agent's success on 100 more episodes where it was evaluated."""
     return {"seeds": seed_ids,
+            "final_eval_success": final_evals or [None] * len(seeds),
             "epochs_done": [len(rows) for rows in seeds],
             "env_steps": [rows[-1]["env_steps"] for rows in seeds],
             "final_test_success": [rows[-1]["test_success"] for rows in seeds],
@@ -112,10 +139,11 @@ def markdown_table(summary: dict[str, dict], smooth: int) -> str:
     def kilo(v: float) -> str:
         return f"{v / 1000:.0f}k" if v >= 10_000 else f"{v:,.0f}"
 
-    lines = [f"| variant | seeds | env steps | test success, last 5 epochs | steps to 0.5 ({smooth}-epoch mean) "
-             f"| steps to 0.9 |", "|---|---|---|---|---|---|"]
+    lines = [f"| variant | seeds | env steps | final agent, 100 test episodes | test success, last 5 epochs "
+             f"| steps to 0.5 ({smooth}-epoch mean) | steps to 0.9 |", "|---|---|---|---|---|---|---|"]
     for variant, s in summary.items():
         lines.append(f"| `{variant}` | {', '.join(map(str, s['seeds']))} | {cells(s['env_steps'], kilo)} "
+                     f"| {cells(s['final_eval_success'], lambda v: f'{v:.2f}').replace('never', '-')} "
                      f"| {cells(s['last5_test_success'], lambda v: f'{v:.2f}')} "
                      f"| {cells(s['steps_to_0.5'], kilo)} | {cells(s['steps_to_0.9'], kilo)} |")
     return "\n".join(lines)
@@ -131,6 +159,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=Path("assets/ablations"))
     parser.add_argument("--name", default=None, help="file stem of the plot and summary (default ENV_ID)")
     parser.add_argument("--smooth", type=int, default=1, help="moving average over this many epochs in the plot")
+    parser.add_argument("--eval-episodes", type=int, default=100,
+                        help="evaluate each finished run's final agent on this many episodes (0: skip)")
     parser.add_argument("--plot-only", action="store_true",
                         help="train nothing: plot and summarise the runs that exist (partial ones too)")
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -143,19 +173,23 @@ def main(argv: list[str] | None = None) -> int:
                 run_variant(args.env_id, variant, seed, args.epochs, args.out, extra)
     results: dict[str, list[list[dict]]] = {}
     seeds_of: dict[str, list[int]] = {}
+    evals: dict[str, list[float | None]] = {}
     for variant in args.variants:
         found = [args.out / args.env_id / f"{variant}-seed{s}" / METRICS for s in args.seeds]
         rows = [read_metrics(f)[: args.epochs] for f in found if f.exists()]  # the equal budget
         if rows:
             results[variant] = rows
             seeds_of[variant] = [s for s, f in zip(args.seeds, found) if f.exists()]
+            evals[variant] = [final_eval(f.parent, args.epochs, args.eval_episodes)
+                              if args.eval_episodes and len(r) == args.epochs else None
+                              for f, r in zip([f for f in found if f.exists()], rows)]
     if not results:
         print(f"no runs of {args.env_id} under {args.out} for variants {args.variants} and seeds {args.seeds}; "
               "run without --plot-only to train them", file=sys.stderr)
         return 1
     stem = args.name or args.env_id
     plot(args.env_id, results, args.out / f"{stem}.png", args.smooth, seeds_of)
-    summary = {v: summarise(seeds, seeds_of[v], args.smooth) for v, seeds in results.items()}
+    summary = {v: summarise(seeds, seeds_of[v], args.smooth, evals[v]) for v, seeds in results.items()}
     (args.out / f"{stem}.json").write_text(json.dumps({"budget_epochs": args.epochs, "smooth": args.smooth,
                                                        "variants": summary}, indent=2) + "\n")
     print(markdown_table(summary, args.smooth))

@@ -35,7 +35,7 @@ def test_pendulum_benchmark_smoke(tmp_path):
 @pytest.mark.slow
 def test_ablation_and_summary_smoke(tmp_path):
     proc = run("benchmarks/ablation.py", "FetchReach-v4", "--variants", "future", "none", "--seeds", "0",
-               "--epochs", "1", "--out", str(tmp_path), "--", "--cycles", "1")
+               "--epochs", "1", "--out", str(tmp_path), "--eval-episodes", "4", "--", "--cycles", "1")
     assert proc.returncode == 0, proc.stderr
     assert (tmp_path / "FetchReach-v4.png").stat().st_size > 0
     summary = json.loads((tmp_path / "FetchReach-v4.json").read_text())
@@ -43,10 +43,13 @@ def test_ablation_and_summary_smoke(tmp_path):
     none = summary["variants"]["none"]
     assert none["epochs_done"] == [1]
     assert none["last5_test_success"] == [none["final_test_success"][0]]  # one epoch: its own mean
+    cached = json.loads((tmp_path / "FetchReach-v4" / "none-seed0" / "final_eval.json").read_text())
+    assert cached["episodes"] == 4 and none["final_eval_success"] == [cached["success_rate"]]
+    assert cached["success_rate"] in (0.0, 0.25, 0.5, 0.75, 1.0)
     assert f"| `none` | 0 | {none['env_steps'][0]:,.0f} |" in proc.stdout  # the table RESULTS.md shows
     # --plot-only trains nothing and summarises what exists
     proc = run("benchmarks/ablation.py", "FetchReach-v4", "--variants", "future", "none", "final", "--seeds", "0",
-               "--epochs", "1", "--out", str(tmp_path), "--plot-only")
+               "--epochs", "1", "--out", str(tmp_path), "--plot-only", "--eval-episodes", "4")
     assert proc.returncode == 0, proc.stderr
     assert set(json.loads((tmp_path / "FetchReach-v4.json").read_text())["variants"]) == {"future", "none"}
     proc = run("benchmarks/ablation.py", "FetchPush-v4", "--seeds", "0", "--out", str(tmp_path), "--plot-only")
