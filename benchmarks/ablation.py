@@ -69,6 +69,29 @@ def final_eval(run_dir: Path, budget_epochs: int, episodes: int) -> float | None
     return result["success_rate"]
 
 
+def do_nothing_success(env_id: str, out: Path, episodes: int) -> float:
+    """Success of the all-zero action on the same ``episodes`` test goals (eval seed 0): the
+    level a variant must clear to have learned anything. Cached in OUT/ENV_ID/do_nothing.json."""
+    cache = out / env_id / "do_nothing.json"
+    if cache.exists() and json.loads(cache.read_text())["episodes"] == episodes:
+        return json.loads(cache.read_text())["success_rate"]
+    import gymnasium as gym
+
+    from her_lab.envs import make_vector_env
+    from her_lab.rollout import evaluate_goal_policy
+
+    envs = make_vector_env(env_id, 1, seed=0)
+    try:
+        def zero(obs: np.ndarray, goal: np.ndarray) -> np.ndarray:
+            return np.zeros((len(obs), *envs.single_action_space.shape), dtype=np.float32)
+
+        rate = evaluate_goal_policy(envs, zero, gym.spec(env_id).max_episode_steps, episodes, seed=0)["success_rate"]
+    finally:
+        envs.close()
+    cache.write_text(json.dumps({"episodes": episodes, "seed": 0, "success_rate": rate}) + "\n")
+    return rate
+
+
 def _label(variant: str, n: int, seeds: list[int] | None) -> str:
     if seeds:
         return f"{variant} (seed{'s' * (len(seeds) > 1)} {', '.join(map(str, seeds))})"
@@ -190,9 +213,13 @@ def main(argv: list[str] | None = None) -> int:
     stem = args.name or args.env_id
     plot(args.env_id, results, args.out / f"{stem}.png", args.smooth, seeds_of)
     summary = {v: summarise(seeds, seeds_of[v], args.smooth, evals[v]) for v, seeds in results.items()}
+    idle = do_nothing_success(args.env_id, args.out, args.eval_episodes) if args.eval_episodes else None
     (args.out / f"{stem}.json").write_text(json.dumps({"budget_epochs": args.epochs, "smooth": args.smooth,
-                                                       "variants": summary}, indent=2) + "\n")
+                                                       "do_nothing_success": idle, "variants": summary},
+                                                      indent=2) + "\n")
     print(markdown_table(summary, args.smooth))
+    if idle is not None:
+        print(f"\ndo nothing (zero action) on the same {args.eval_episodes} test episodes: {idle:.2f}")
     return 0
 
 

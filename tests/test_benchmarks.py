@@ -46,6 +46,8 @@ def test_ablation_and_summary_smoke(tmp_path):
     cached = json.loads((tmp_path / "FetchReach-v4" / "none-seed0" / "final_eval.json").read_text())
     assert cached["episodes"] == 4 and none["final_eval_success"] == [cached["success_rate"]]
     assert cached["success_rate"] in (0.0, 0.25, 0.5, 0.75, 1.0)
+    idle = json.loads((tmp_path / "FetchReach-v4" / "do_nothing.json").read_text())
+    assert idle["episodes"] == 4 and summary["do_nothing_success"] == idle["success_rate"]
     assert f"| `none` | 0 | {none['env_steps'][0]:,.0f} |" in proc.stdout  # the table RESULTS.md shows
     # --plot-only trains nothing and summarises what exists
     proc = run("benchmarks/ablation.py", "FetchReach-v4", "--variants", "future", "none", "final", "--seeds", "0",
