@@ -101,7 +101,7 @@ def mlp_update_flops(in_dim: int, act_dim: int, hidden: tuple[int, ...], batch: 
     return 3 * critic + (actor + critic) + (3 * actor + 2 * critic)
 
 
-def matmul_flops_per_second(threads: int, n: int = 1024, reps: int = 20) -> float:
+def matmul_flops_per_second(threads: int, n: int = 1024, reps: int = 100) -> float:
     torch.set_num_threads(threads)
     a, b = torch.randn(n, n), torch.randn(n, n)
     for _ in range(3):
@@ -166,7 +166,7 @@ def main(argv: list[str] | None = None) -> int:
         "physics_share_of_inprocess_step": floor["median"] / inprocess_wall["median"],
         "env_steps_per_s": {str(w): v for w, v in env.items()},
         "env_ratio_to_floor": {str(w): physics_sps * min(w, os.cpu_count() or 1) / v["median"] for w, v in env.items()},
-        "matmul_gflop_per_s": {k: v / 1e9 for k, v in matmul.items()},
+        "matmul_gflop_per_s": {k: v / 1e9 if k != "n" else v for k, v in matmul.items()},
         "updates": updates,
     }
     write_result(result, args.out)
