@@ -106,16 +106,23 @@ def plot(env_id: str, results: dict[str, list[list[dict]]], path: Path, smooth: 
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(6.4, 3.8), dpi=100)
+    styles = ("-", "--", ":")
+    all_seeds = sorted({s for ids in (seeds_of or {}).values() for s in ids})
     for i, (variant, seeds) in enumerate(results.items()):
         color = f"C{i}"
+        ids = (seeds_of or {}).get(variant, list(range(len(seeds))))
         for j, rows in enumerate(seeds):  # every seed its own line: partial runs show as far as they got
             steps = np.array([r["env_steps"] for r in rows])
             success = np.array([r["test_success"] for r in rows])
             if len(success) >= smooth:  # a moving average over `smooth` epochs of 20 test episodes
                 success = np.convolve(success, np.ones(smooth) / smooth, mode="valid")
                 steps = steps[smooth - 1:]
-            ax.plot(steps, success, color=color, lw=1.4, ls=("-", "--", ":")[j % 3],
+            style = styles[(all_seeds.index(ids[j]) if ids[j] in all_seeds else j) % 3]
+            ax.plot(steps, success, color=color, lw=1.4, ls=style,
                     label=_label(variant, len(seeds), (seeds_of or {}).get(variant)) if j == 0 else None)
+    if len(all_seeds) > 1:
+        key = ", ".join(f"{name} seed {seed}" for name, seed in zip(("solid", "dashed", "dotted"), all_seeds))
+        ax.text(0.99, 0.02, key, transform=ax.transAxes, ha="right", va="bottom", fontsize=8, color="0.3")
     ax.set_xlabel("env steps")
     ax.set_ylabel("test success rate")
     ax.set_title(f"DDPG + HER on {env_id}: ablation at an equal budget")
