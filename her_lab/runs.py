@@ -69,6 +69,10 @@ def prepare_run_dir(run_dir: Path, resume: bool, force: bool = False) -> bool:
     run_dir = Path(run_dir)
     if resume:
         if (run_dir / CHECKPOINT).exists():
+            # a kill mid-write leaves PATH.tmp; PATH itself is the last complete version
+            for partial in run_dir.glob("*.tmp"):
+                if _is_run_file(partial.name):
+                    partial.unlink()
             return True
         if not run_dir.is_dir() or not all(_is_run_file(f.name) for f in run_dir.iterdir()):
             raise RunDirError(f"--resume: no {CHECKPOINT} in {run_dir}; start without --resume")

@@ -134,3 +134,14 @@ def test_ctrl_c_in_a_ddpg_run_saves_the_agent(tmp_path, monkeypatch):
     assert now["progress"]["env_steps"] == 400
     td.load_ddpg_agent(now)[1].close()
     assert runs.load_checkpoint(tmp_path / runs.CHECKPOINT)["progress"]["env_steps"] == 200
+
+
+def test_resume_removes_partial_writes_of_a_killed_run(tmp_path):
+    # a kill while the last epoch's plot was being written leaves learning_curve.png.tmp;
+    # resuming (even with nothing left to train) must not keep it
+    (tmp_path / runs.CHECKPOINT).write_bytes(b"stand-in")
+    (tmp_path / "learning_curve.png.tmp").write_bytes(b"half a png")
+    (tmp_path / "notes.txt.tmp").write_text("not a run file: kept")
+    assert runs.prepare_run_dir(tmp_path, resume=True) is True
+    assert not (tmp_path / "learning_curve.png.tmp").exists()
+    assert (tmp_path / "notes.txt.tmp").exists() and (tmp_path / runs.CHECKPOINT).exists()
