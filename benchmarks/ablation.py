@@ -61,9 +61,10 @@ def final_eval(run_dir: Path, budget_epochs: int, episodes: int) -> float | None
     from her_lab.evaluate import evaluate_checkpoint
     from her_lab.runs import load_checkpoint
 
-    if load_checkpoint(run_dir / CHECKPOINT)["progress"]["epoch"] != budget_epochs:
+    ckpt = load_checkpoint(run_dir / CHECKPOINT)
+    if ckpt["progress"]["epoch"] != budget_epochs:
         return None
-    result = evaluate_checkpoint(run_dir / CHECKPOINT, episodes, seed=0, workers=1)
+    result = evaluate_checkpoint(ckpt, episodes, seed=0, workers=1)
     cache.write_text(json.dumps({"epoch": budget_epochs, "episodes": episodes, "seed": 0,
                                  "success_rate": result["success_rate"]}) + "\n")
     return result["success_rate"]
@@ -78,13 +79,11 @@ def do_nothing_success(env_id: str, out: Path, episodes: int) -> float:
     import gymnasium as gym
 
     from her_lab.envs import make_vector_env
-    from her_lab.rollout import evaluate_goal_policy
+    from her_lab.rollout import evaluate_goal_policy, zero_policy
 
     envs = make_vector_env(env_id, 1, seed=0)
     try:
-        def zero(obs: np.ndarray, goal: np.ndarray) -> np.ndarray:
-            return np.zeros((len(obs), *envs.single_action_space.shape), dtype=np.float32)
-
+        zero = zero_policy(envs.single_action_space.shape[0])
         rate = evaluate_goal_policy(envs, zero, gym.spec(env_id).max_episode_steps, episodes, seed=0)["success_rate"]
     finally:
         envs.close()

@@ -8,9 +8,11 @@ from typing import Any
 from her_lab import runs
 
 
-def evaluate_checkpoint(path: Path, episodes: int = 10, seed: int = 0, workers: int = 2) -> dict[str, Any]:
-    """Load, check and evaluate a DDPG or DDPG + HER checkpoint; JSON-ready results."""
-    ckpt = runs.load_checkpoint(path)
+def evaluate_checkpoint(checkpoint: Path | dict[str, Any], episodes: int = 10, seed: int = 0,
+                        workers: int = 2) -> dict[str, Any]:
+    """Evaluate a DDPG or DDPG + HER checkpoint (a path, loaded and checked here, or what
+    ``runs.load_checkpoint`` returned); JSON-ready results."""
+    ckpt = checkpoint if isinstance(checkpoint, dict) else runs.load_checkpoint(checkpoint)
     if ckpt["algo"] == "ddpg":
         from her_lab.train_ddpg import evaluate_ddpg, load_ddpg_agent
 

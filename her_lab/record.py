@@ -229,16 +229,9 @@ def resolve_policy(policy: "str | Path | GoalAgentLike", action_space: gym.space
 
 
 def _fixed_policy(kind: str, space: gym.spaces.Box, seed: int) -> Policy:
-    rng = np.random.default_rng(seed)
-    low, high = space.low.astype(np.float32), space.high.astype(np.float32)
+    from her_lab.rollout import uniform_random_policy, zero_policy
 
-    def act(obs: np.ndarray, goal: np.ndarray) -> np.ndarray:
-        shape = (obs.shape[0], low.shape[0])
-        if kind == "zero":
-            return np.zeros(shape, dtype=np.float32)
-        return rng.uniform(low, high, size=shape).astype(np.float32)
-
-    return act
+    return zero_policy(space.shape[0]) if kind == "zero" else uniform_random_policy(space, seed)
 
 
 # ---------------------------------------------------------------------- recording

@@ -11,6 +11,27 @@ GoalPolicy = Callable[[np.ndarray, np.ndarray], np.ndarray]
 """(obs (N, obs_dim), desired goal (N, goal_dim)) -> actions (N, act_dim)."""
 
 
+def zero_policy(action_dim: int) -> GoalPolicy:
+    """Do nothing: all-zero actions. Its success rate is the level an agent must clear to
+    have learned anything (some goals start already met)."""
+
+    def act(obs: np.ndarray, goal: np.ndarray) -> np.ndarray:
+        return np.zeros((len(obs), action_dim), dtype=np.float32)
+
+    return act
+
+
+def uniform_random_policy(space: gym.spaces.Box, seed: int = 0) -> GoalPolicy:
+    """Uniform random actions in ``space``, reproducible from ``seed``."""
+    rng = np.random.default_rng(seed)
+    low, high = space.low.astype(np.float32), space.high.astype(np.float32)
+
+    def act(obs: np.ndarray, goal: np.ndarray) -> np.ndarray:
+        return rng.uniform(low, high, size=(len(obs), low.shape[0])).astype(np.float32)
+
+    return act
+
+
 def collect_goal_episodes(
     vec_env: gym.vector.VectorEnv, policy: GoalPolicy, horizon: int, seed: int | None = None
 ) -> dict[str, np.ndarray]:

@@ -69,10 +69,7 @@ def prepare_run_dir(run_dir: Path, resume: bool, force: bool = False) -> bool:
     run_dir = Path(run_dir)
     if resume:
         if (run_dir / CHECKPOINT).exists():
-            # a kill mid-write leaves PATH.tmp; PATH itself is the last complete version
-            for partial in run_dir.glob("*.tmp"):
-                if _is_run_file(partial.name):
-                    partial.unlink()
+            _remove_partial_writes(run_dir)
             return True
         if not run_dir.is_dir() or not all(_is_run_file(f.name) for f in run_dir.iterdir()):
             raise RunDirError(f"--resume: no {CHECKPOINT} in {run_dir}; start without --resume")
@@ -87,9 +84,18 @@ def prepare_run_dir(run_dir: Path, resume: bool, force: bool = False) -> bool:
     run_dir.mkdir(parents=True, exist_ok=True)
     for name in RUN_FILES:
         (run_dir / name).unlink(missing_ok=True)
-    for stale in [*run_dir.glob(RESUME_STATES), *run_dir.glob("*.tmp")]:
+    for stale in run_dir.glob(RESUME_STATES):
         stale.unlink()
+    _remove_partial_writes(run_dir)
     return False
+
+
+def _remove_partial_writes(run_dir: Path) -> None:
+    """Delete the PATH.tmp files a kill mid-write (``atomic_file``) left beside run files;
+    PATH itself is the last complete version. Other ``.tmp`` files are not ours: kept."""
+    for partial in run_dir.glob("*.tmp"):
+        if _is_run_file(partial.name):
+            partial.unlink()
 
 
 def _is_run_file(name: str) -> bool:

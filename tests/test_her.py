@@ -1,5 +1,6 @@
 """Relabelling against independent computations (indices, rewards, fractions)."""
 
+import gymnasium as gym
 import numpy as np
 import pytest
 
@@ -75,7 +76,6 @@ def test_next_observation_and_next_achieved_goal(rng):
 
 def test_rewards_equal_env_compute_reward(pick_env, rng):
     """Rewards of real Fetch episodes equal compute_reward(ag_{t+1}, g') done by hand."""
-    import gymnasium as gym
 
     from her_lab.envs import env_dims, make_env
     from her_lab.rollout import collect_goal_episodes
@@ -124,3 +124,15 @@ def test_unknown_strategy_names_the_choices():
 def test_empty_buffer_error(rng):
     with pytest.raises(RuntimeError, match="store at least one episode"):
         sample_her_batch(EpisodeBuffer(2, 3, 1, 5, 50), 4, "future", 4, lambda a, g, i: a[:, 0], rng)
+
+
+def test_the_fixed_baseline_policies():
+    from her_lab.rollout import uniform_random_policy, zero_policy
+
+    space = gym.spaces.Box(-1.0, 1.0, (4,), np.float32)
+    obs, goal = np.ones((3, 10)), np.ones((3, 3))
+    idle = zero_policy(4)(obs, goal)
+    assert idle.shape == (3, 4) and idle.dtype == np.float32 and not idle.any()
+    first, again = uniform_random_policy(space, seed=1)(obs, goal), uniform_random_policy(space, seed=1)(obs, goal)
+    assert np.array_equal(first, again), "the same seed gives the same actions"
+    assert first.dtype == np.float32 and all(space.contains(a) for a in first) and len(np.unique(first)) == 12

@@ -30,6 +30,9 @@ def test_shipped_checkpoint_has_provenance(path):
 def test_pendulum_checkpoint_reaches_minus_200():
     result = evaluate_checkpoint(CHECKPOINTS / "pendulum-ddpg.pt", episodes=10, seed=0)
     assert result["mean_return"] >= -200
+    # an already loaded checkpoint is evaluated the same way (benchmarks/ablation.py loads once)
+    loaded = load_checkpoint(CHECKPOINTS / "pendulum-ddpg.pt")
+    assert evaluate_checkpoint(loaded, episodes=10, seed=0) == result
 
 
 @pytest.mark.parametrize("env_id,minimum", [("FetchReach-v4", 0.9), ("FetchPush-v4", 0.7),
