@@ -76,7 +76,6 @@ def test_next_observation_and_next_achieved_goal(rng):
 
 def test_rewards_equal_env_compute_reward(pick_env, rng):
     """Rewards of real Fetch episodes equal compute_reward(ag_{t+1}, g') done by hand."""
-
     from her_lab.envs import env_dims, make_env
     from her_lab.rollout import collect_goal_episodes
 
