@@ -119,7 +119,8 @@ class HERConfig:
     n_batches: int = 40
     """Optimisation steps per cycle."""
     workers: int = 2
-    """Parallel environment processes (gymnasium AsyncVectorEnv); 1 runs in-process."""
+    """Env worker processes; the episodes of a cycle (one env each) are spread over them
+    (``her_lab.env_pool``). 1 steps every env in the learner's process."""
     test_episodes: int = 20
     """Deterministic test episodes after every epoch."""
     terminal_on_timeout: bool = False

@@ -204,22 +204,27 @@ class GraspedStart(gym.Wrapper):
 
 
 def make_vector_env(
-    env_id: str, num_envs: int, seed: int, grasped_start_prob: float = 0.0
+    env_id: str, num_envs: int, seed: int, grasped_start_prob: float = 0.0, workers: int | None = None
 ) -> gym.vector.VectorEnv:
-    """``num_envs`` copies of a goal env stepped in parallel (one process each if > 1).
+    """``num_envs`` copies of a goal env, stepped together by ``workers`` processes.
 
+    ``workers`` defaults to as many as there are cores (at most ``num_envs``, and a divisor
+    of it); with one, the envs step in this process (gymnasium's ``SyncVectorEnv``), with
+    more, each worker process steps its share of the envs (``her_lab.env_pool.GoalEnvPool``).
     Auto-reset is disabled: Fetch episodes all last exactly T steps, so the loop resets
     every env together and keeps s_T, the final state HER needs.
     """
     check_env_id(env_id)
+    if workers is None:
+        workers = max(w for w in range(1, min(num_envs, os.cpu_count() or 1) + 1) if num_envs % w == 0)
 
     def factory(rank: int) -> Callable[[], gym.Env]:
         def thunk() -> gym.Env:
             import torch
 
-            if os.getpid() != parent_pid:  # a worker process (AsyncVectorEnv calls one thunk in the parent)
+            if os.getpid() != parent_pid:  # a worker process (the pool also calls one thunk here, for the spaces)
                 signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl+C is the parent's to handle
-                torch.set_num_threads(1)  # one core per env; the learner's threads stay as they are
+                torch.set_num_threads(1)  # one core per worker; the learner's threads stay as they are
             env = make_env(env_id)
             if grasped_start_prob > 0:
                 env = GraspedStart(env, grasped_start_prob)
@@ -228,32 +233,13 @@ def make_vector_env(
 
         return thunk
 
-    parent_pid = os.getpid()  # AsyncVectorEnv also calls one factory in this process
+    parent_pid = os.getpid()
     fns = [factory(i) for i in range(num_envs)]
-    mode = gym.vector.AutoresetMode.DISABLED
-    if num_envs == 1:
-        return gym.vector.SyncVectorEnv(fns, autoreset_mode=mode)
-    return gym.vector.AsyncVectorEnv(fns, autoreset_mode=mode, context="fork")
+    if workers == 1:
+        return gym.vector.SyncVectorEnv(fns, autoreset_mode=gym.vector.AutoresetMode.DISABLED)
+    from her_lab.env_pool import GoalEnvPool
 
-
-def close_quietly(env: gym.Env | gym.vector.VectorEnv, timeout: float = 10.0) -> None:
-    """Close an env whose worker processes may already be gone (Ctrl+C, a kill).
-
-    Interrupted in the middle of a step, an AsyncVectorEnv would wait for that step's
-    reply, which Ctrl+C may have cut in half: its workers are terminated instead.
-    """
-    if not isinstance(env, gym.vector.AsyncVectorEnv):
-        env.close()
-        return
-    from gymnasium.vector.async_vector_env import AsyncState
-
-    if env._state != AsyncState.DEFAULT:  # a step (or reset) was still waiting for its reply
-        env.close(terminate=True)
-        return
-    try:
-        env.close(timeout=timeout)
-    except (BrokenPipeError, EOFError, ConnectionResetError, OSError, TimeoutError):
-        env.close(terminate=True)
+    return GoalEnvPool(fns, workers, context="fork")
 
 
 def env_dims(env: gym.Env) -> dict[str, int]:

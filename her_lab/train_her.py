@@ -24,7 +24,7 @@ from tqdm import tqdm
 from her_lab import runs
 from her_lab.buffers import EpisodeBuffer
 from her_lab.config import HERConfig, config_from_dict, config_to_dict
-from her_lab.envs import check_goal_env, close_quietly, env_dims, make_env, make_vector_env, reward_function
+from her_lab.envs import check_goal_env, env_dims, make_env, make_vector_env, reward_function
 from her_lab.goal_agent import GoalAgent
 from her_lab.her import sample_her_batch
 from her_lab.plots import plot_run_curve
@@ -112,8 +112,9 @@ def train_her(
         runs.write_config({"algo": "her", "env_id": env_id, "seed": seed, "command": command,
                            "config": config_to_dict(cfg)}, run_dir / runs.CONFIG)
 
-    train_envs = make_vector_env(env_id, cfg.workers, seed, cfg.grasped_start_prob)
-    test_envs = make_vector_env(env_id, cfg.workers, seed + 1)
+    # One env per episode of a cycle (and per test episode), spread over cfg.workers processes.
+    train_envs = make_vector_env(env_id, cfg.episodes_per_cycle, seed, cfg.grasped_start_prob, cfg.workers)
+    test_envs = make_vector_env(env_id, -(-cfg.test_episodes // cfg.workers) * cfg.workers, seed + 1, workers=cfg.workers)
     bar = tqdm(total=cfg.epochs * cfg.cycles, initial=start_epoch * cfg.cycles, disable=not progress,
                desc=f"HER {env_id}", unit="cycle", file=sys.stdout, dynamic_ncols=True)
     t0 = time.perf_counter() - wall_offset
@@ -164,8 +165,8 @@ def train_her(
         raise runs.TrainingInterrupted(saved, next_step) from None
     finally:
         bar.close()
-        close_quietly(train_envs)
-        close_quietly(test_envs)
+        train_envs.close()  # (a pool whose step was cut short by Ctrl+C terminates its workers)
+        test_envs.close()
     return HERRun(agent, metrics, run_dir)
 
 
@@ -179,8 +180,8 @@ def run_cycle(agent: GoalAgent, cfg: HERConfig, envs: Any, buffer: EpisodeBuffer
     def behaviour(o: np.ndarray, g: np.ndarray) -> np.ndarray:
         return agent.act(o, g, explore=True, rng=rng)
 
-    rounds = cfg.episodes_per_cycle // cfg.workers
-    episodes = concat_episodes([collect_goal_episodes(envs, behaviour, horizon, seed=episode_seed + i * 7)
+    rounds = cfg.episodes_per_cycle // envs.num_envs  # (1: one env per episode)
+    episodes = concat_episodes([collect_goal_episodes(envs, behaviour, horizon, seed=episode_seed + i * envs.num_envs)
                                 for i in range(rounds)])
     slots = buffer.store(episodes)
     # Normalise with the goals the learner will see: relabel the new episodes.

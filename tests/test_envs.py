@@ -76,16 +76,16 @@ def test_training_needs_no_gl_at_all(tmp_path):
 @pytest.mark.parametrize("workers", [1, 2])
 def test_vector_envs_leave_the_learners_threads_alone(workers):
     """Workers run on one thread each; the process that builds them keeps its own count
-    (AsyncVectorEnv calls one env factory in the parent: it once halved the learner)."""
+    (the pool calls one env factory in the parent, for the spaces: it once halved the learner)."""
     import torch
 
-    from her_lab.envs import close_quietly, make_vector_env
+    from her_lab.envs import make_vector_env
 
     before = torch.get_num_threads()
     torch.set_num_threads(2)
     try:
         envs = make_vector_env("FetchReach-v4", workers, seed=0)
-        close_quietly(envs)
+        envs.close()
         assert torch.get_num_threads() == 2
     finally:
         torch.set_num_threads(before)
