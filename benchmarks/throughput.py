@@ -1,7 +1,7 @@
 """Throughput against the machine's floors, measured in one run.
 
-1. Environment: Fetch env steps/s with 1 and W workers (her_lab's vector envs, a fixed
-   random policy), beside the physics floor: the time spent inside ``mujoco.mj_step`` by
+1. Environment: Fetch env steps/s with one env in-process and with W worker processes
+   holding 1, 2, 8 envs each (her_lab's vector envs, a fixed random policy), beside the physics floor: the time spent inside ``mujoco.mj_step`` by
    an env taking the same random steps and resets, per env step. (Physics cost depends on
    the state: from the reset pose it is about twice the cost of the arm moving, and each
    reset itself runs 10 steps' worth of physics, so the floor is timed on real steps.)
@@ -73,11 +73,13 @@ def physics_floor_seconds_per_step(env_id: str, steps: int) -> tuple[float, floa
     return timed.seconds / steps, wall / steps
 
 
-def env_steps_per_second(env_id: str, workers: int, steps: int) -> float:
-    envs = make_vector_env(env_id, workers, seed=0)
+def env_steps_per_second(env_id: str, workers: int, envs_per_worker: int, steps: int) -> float:
+    """Env steps per second (summed over envs) of ``steps`` vector steps, resetting every 50."""
+    n = workers * envs_per_worker
+    envs = make_vector_env(env_id, n, seed=0, workers=workers)
     rng = np.random.default_rng(0)
     envs.reset(seed=0)
-    actions = rng.uniform(-1, 1, (steps, workers, 4)).astype(np.float32)
+    actions = rng.uniform(-1, 1, (steps, n, 4)).astype(np.float32)
     t0 = time.perf_counter()
     for i in range(steps):
         envs.step(actions[i])
@@ -85,7 +87,12 @@ def env_steps_per_second(env_id: str, workers: int, steps: int) -> float:
             envs.reset()
     elapsed = time.perf_counter() - t0
     envs.close()
-    return steps * workers / elapsed
+    return steps * n / elapsed
+
+
+def _whole_episodes(env_steps: int, num_envs: int) -> int:
+    """Vector steps for about ``env_steps`` env steps, in whole 50-step episodes."""
+    return 50 * max(1, round(env_steps / (50 * num_envs)))
 
 
 def mlp_update_flops(in_dim: int, act_dim: int, hidden: tuple[int, ...], batch: int) -> float:
@@ -137,9 +144,11 @@ def updates_per_second(preset: str, threads: int, n: int, bf16: bool = False) ->
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--env-steps", type=int, default=1000, help="vector steps per env measurement")
+    parser.add_argument("--env-steps", type=int, default=1000, help="env steps per env measurement (whole 50-step episodes, at least one)")
     parser.add_argument("--updates", type=int, default=30)
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--envs-per-worker", type=int, nargs="+", default=[1, 2, 8],
+                        help="layouts to time besides one env in-process (the Push preset has 2, PickAndPlace 8)")
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--out", type=Path, default=Path("benchmarks/results/throughput.json"))
     args = parser.parse_args(argv)
@@ -147,8 +156,9 @@ def main(argv: list[str] | None = None) -> int:
     timings = [physics_floor_seconds_per_step(ENV_ID, args.env_steps) for _ in r]
     floor = spread([physics for physics, _ in timings])
     inprocess_wall = spread([wall for _, wall in timings])
-    env = {w: spread([env_steps_per_second(ENV_ID, w, args.env_steps // w) for _ in r])
-           for w in sorted({1, args.workers})}
+    layouts = [(1, 1)] + [(args.workers, m) for m in args.envs_per_worker]  # (workers, envs per worker)
+    env = {f"{w}x{m}": spread([env_steps_per_second(ENV_ID, w, m, _whole_episodes(args.env_steps, w * m)) for _ in r])
+           for w, m in layouts}
     matmul = spread([matmul_flops_per_second(args.threads) for _ in r])
     updates = {}
     for name, preset, bf16 in (("baselines", "baselines", False), ("fast", "fast", False),
@@ -164,8 +174,10 @@ def main(argv: list[str] | None = None) -> int:
         "env_id": ENV_ID, "cpu_count": os.cpu_count(), "threads": args.threads,
         "physics_floor_steps_per_s_per_core": physics_sps,
         "physics_share_of_inprocess_step": floor["median"] / inprocess_wall["median"],
-        "env_steps_per_s": {str(w): v for w, v in env.items()},
-        "env_ratio_to_floor": {str(w): physics_sps * min(w, os.cpu_count() or 1) / v["median"] for w, v in env.items()},
+        "env_layouts": "workers x envs per worker",
+        "env_steps_per_s": env,
+        "env_ratio_to_floor": {key: physics_sps * min(w, os.cpu_count() or 1) / env[key]["median"]
+                               for key, (w, _) in zip(env, layouts, strict=True)},
         "matmul_gflop_per_s": {k: v / 1e9 if k != "n" else v for k, v in matmul.items()},
         "updates": updates,
     }

@@ -60,22 +60,24 @@ def _sb3_env(env_id: str) -> Any:
     return Monitor(make_env(env_id))
 
 
-def sb3_ddpg_her(cfg: Any, seed: int) -> Any:
+def sb3_ddpg_her(cfg: Any, seed: int, n_envs: int | None = None) -> Any:
     """SB3 DDPG + HerReplayBuffer configured like ``cfg`` (same nets, batch, gamma, k,
-    updates per env step, 2 env processes). SB3 updates targets after every gradient step
-    (tau) where her_lab updates once per cycle (polyak); both are one cheap lerp."""
+    updates per env step), on ``n_envs`` env processes (default: ``cfg.workers``). SB3
+    updates targets after every gradient step (tau) where her_lab updates once per cycle
+    (polyak); both are one cheap lerp."""
     import torch
     from stable_baselines3 import DDPG, HerReplayBuffer
     from stable_baselines3.common.noise import NormalActionNoise
     from stable_baselines3.common.vec_env import SubprocVecEnv
 
     torch.set_num_threads(cfg.torch_threads)
-    envs = SubprocVecEnv([partial(_sb3_env, ENV_ID)] * cfg.workers, start_method="fork")
+    n_envs = n_envs or cfg.workers
+    envs = SubprocVecEnv([partial(_sb3_env, ENV_ID)] * n_envs, start_method="fork")
     steps_per_cycle = cfg.episodes_per_cycle * 50
     return DDPG(
         "MultiInputPolicy", envs, learning_rate=cfg.actor_lr, buffer_size=cfg.buffer_size,
         learning_starts=steps_per_cycle, batch_size=cfg.batch_size, tau=1.0 - cfg.polyak ** (1 / cfg.n_batches),
-        gamma=cfg.gamma, train_freq=(steps_per_cycle // cfg.workers, "step"), gradient_steps=cfg.n_batches,
+        gamma=cfg.gamma, train_freq=(steps_per_cycle // n_envs, "step"), gradient_steps=cfg.n_batches,
         action_noise=NormalActionNoise(np.zeros(4), cfg.noise_eps * np.ones(4)),
         replay_buffer_class=HerReplayBuffer,
         replay_buffer_kwargs={"n_sampled_goal": cfg.k, "goal_selection_strategy": cfg.strategy},
@@ -83,11 +85,11 @@ def sb3_ddpg_her(cfg: Any, seed: int) -> Any:
 
 
 # ---------------------------------------------------------------------------- throughput
-def throughput_her_lab(cycles: int, warmup: int, seed: int) -> dict[str, float]:
+def throughput_her_lab(cycles: int, warmup: int, seed: int, bf16: bool = False) -> dict[str, float]:
     """Run ``warmup + cycles`` cycles of her_lab's loop; time collection and learning apart."""
     import her_lab.train_her as th
 
-    cfg = identical_config().replace(epochs=1, cycles=warmup + cycles, test_episodes=2)  # (tested once, after the timed cycles)
+    cfg = identical_config().replace(epochs=1, cycles=warmup + cycles, test_episodes=2, bf16_matmuls=bf16)  # (tested once, after the timed cycles)
     clock: dict[str, list[float]] = {"collect": [], "cycle": []}
     real_collect, real_cycle = th.collect_goal_episodes, th.run_cycle
 
@@ -116,10 +118,10 @@ def throughput_her_lab(cycles: int, warmup: int, seed: int) -> dict[str, float]:
             "total_steps_per_s": steps / (collect + learn)}
 
 
-def throughput_sb3(cycles: int, warmup: int, seed: int) -> dict[str, float]:
+def throughput_sb3(cycles: int, warmup: int, seed: int, n_envs: int | None = None) -> dict[str, float]:
     """The same cycles with SB3: ``collect_rollouts`` and ``train`` timed apart."""
     cfg = identical_config()
-    model = sb3_ddpg_her(cfg, seed)
+    model = sb3_ddpg_her(cfg, seed, n_envs)
     clock = {"collect": 0.0, "train": 0.0}
     for name in ("collect_rollouts", "train"):
         real = getattr(model, name)
@@ -143,10 +145,20 @@ def throughput_sb3(cycles: int, warmup: int, seed: int) -> dict[str, float]:
             "total_steps_per_s": steps / (clock["collect"] + clock["train"])}
 
 
+THROUGHPUT_IMPLS: dict[str, Any] = {
+    "her_lab": throughput_her_lab,
+    "sb3": throughput_sb3,
+    # beyond the identical configuration: her_lab's bf16 matmuls, SB3 with one env process per episode
+    "her_lab-bf16": partial(throughput_her_lab, bf16=True),
+    "sb3-4envs": partial(throughput_sb3, n_envs=4),
+}
+
+
 def cmd_throughput(args: argparse.Namespace) -> dict[str, Any]:
-    runs: dict[str, list[dict[str, float]]] = {"her_lab": [], "sb3": []}
+    impls = ["her_lab", "sb3", *(["her_lab-bf16", "sb3-4envs"] if args.variants else [])]
+    runs: dict[str, list[dict[str, float]]] = {impl: [] for impl in impls}
     for repeat in range(args.repeats):
-        for impl in ("her_lab", "sb3") if repeat % 2 == 0 else ("sb3", "her_lab"):
+        for impl in impls if repeat % 2 == 0 else impls[::-1]:
             runs[impl].append(_child("_throughput_one", "--impl", impl, "--cycles", str(args.cycles),
                                      "--warmup", str(args.warmup), "--seed", str(repeat)))
             print(impl, json.dumps(runs[impl][-1]), flush=True)
@@ -158,8 +170,8 @@ def cmd_throughput(args: argparse.Namespace) -> dict[str, Any]:
                    "updates_per_env_step": cfg.n_batches / (cfg.episodes_per_cycle * 50)},
     }
     for key in ("env_steps_per_s", "updates_per_s", "total_steps_per_s"):
-        ours, theirs = (spread([r[key] for r in runs[i]]) for i in ("her_lab", "sb3"))
-        result[key] = {"her_lab": ours, "sb3": theirs, "ratio_median": ours["median"] / theirs["median"]}
+        result[key] = {impl: spread([r[key] for r in runs[impl]]) for impl in impls}
+        result[key]["ratio_median"] = result[key]["her_lab"]["median"] / result[key]["sb3"]["median"]
     return result
 
 
@@ -302,6 +314,8 @@ def main(argv: list[str] | None = None) -> int:
     tp.add_argument("--repeats", type=int, default=3)
     tp.add_argument("--cycles", type=int, default=20, help="measured cycles (200 env steps, 40 updates each)")
     tp.add_argument("--warmup", type=int, default=2)
+    tp.add_argument("--variants", action="store_true",
+                    help="also time her_lab with bf16 matmuls and SB3 with 4 env processes")
     pe = sub.add_parser("pendulum")
     pe.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     pe.add_argument("--max-steps", type=int, default=20_000)
@@ -312,7 +326,7 @@ def main(argv: list[str] | None = None) -> int:
     for p in (tp, pe, pu):
         p.add_argument("--out", type=Path, default=None, help="JSON result (default benchmarks/results/sb3_CMD.json)")
     one = sub.add_parser("_throughput_one")
-    one.add_argument("--impl", choices=("her_lab", "sb3"))
+    one.add_argument("--impl", choices=tuple(THROUGHPUT_IMPLS))
     one.add_argument("--cycles", type=int)
     one.add_argument("--warmup", type=int)
     one.add_argument("--seed", type=int)
@@ -323,8 +337,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
 
     if args.command == "_throughput_one":
-        fn = throughput_her_lab if args.impl == "her_lab" else throughput_sb3
-        print(json.dumps(fn(args.cycles, args.warmup, args.seed)))
+        print(json.dumps(THROUGHPUT_IMPLS[args.impl](args.cycles, args.warmup, args.seed)))
         return 0
     if args.command == "_pendulum_one":
         fn = pendulum_her_lab if args.impl == "her_lab" else pendulum_sb3

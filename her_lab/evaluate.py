@@ -23,6 +23,7 @@ def evaluate_checkpoint(checkpoint: Path | dict[str, Any], episodes: int = 10, s
     import gymnasium as gym
 
     from her_lab.envs import make_vector_env
+    from her_lab.goal_agent import one_torch_thread
     from her_lab.rollout import evaluate_goal_policy
     from her_lab.train_her import load_goal_agent
 
@@ -30,7 +31,8 @@ def evaluate_checkpoint(checkpoint: Path | dict[str, Any], episodes: int = 10, s
     horizon = gym.spec(ckpt["env_id"]).max_episode_steps  # registered by load_goal_agent's make_env
     envs = make_vector_env(ckpt["env_id"], min(workers, episodes), seed)
     try:
-        result = evaluate_goal_policy(envs, lambda o, g: agent.act(o, g), horizon, episodes, seed)
+        with one_torch_thread():
+            result = evaluate_goal_policy(envs, lambda o, g: agent.act(o, g), horizon, episodes, seed)
     finally:
         envs.close()
     return {"env_id": ckpt["env_id"], "algo": "her", **result}

@@ -6,6 +6,8 @@ pi_b used to collect episodes.
 
 from __future__ import annotations
 
+import contextlib
+from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
@@ -16,6 +18,22 @@ from her_lab.ddpg import DDPG
 from her_lab.her import HERBatch
 from her_lab.networks import MLPActor, MLPCritic
 from her_lab.normalizer import IdentityNormalizer, Normalizer
+
+
+@contextlib.contextmanager
+def one_torch_thread() -> Iterator[None]:
+    """Act on one torch thread while env worker processes step (then restore the count).
+
+    A policy forward on a few rows gains nothing from a second thread, and between
+    forwards that thread's OpenMP worker spin-waits on a core an env worker needs: on 2
+    cores it halved collection (benchmarks/RESULTS.md, Performance).
+    """
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
 
 
 class GoalAgent:

@@ -25,7 +25,7 @@ from her_lab import runs
 from her_lab.buffers import EpisodeBuffer
 from her_lab.config import HERConfig, config_from_dict, config_to_dict
 from her_lab.envs import check_goal_env, env_dims, make_env, make_vector_env, reward_function
-from her_lab.goal_agent import GoalAgent
+from her_lab.goal_agent import GoalAgent, one_torch_thread
 from her_lab.her import sample_her_batch
 from her_lab.plots import plot_run_curve
 from her_lab.rollout import collect_goal_episodes, concat_episodes, evaluate_goal_policy
@@ -112,9 +112,8 @@ def train_her(
         runs.write_config({"algo": "her", "env_id": env_id, "seed": seed, "command": command,
                            "config": config_to_dict(cfg)}, run_dir / runs.CONFIG)
 
-    # One env per episode of a cycle (and per test episode), spread over cfg.workers processes.
-    train_envs = make_vector_env(env_id, cfg.episodes_per_cycle, seed, cfg.grasped_start_prob, cfg.workers)
-    test_envs = make_vector_env(env_id, -(-cfg.test_episodes // cfg.workers) * cfg.workers, seed + 1, workers=cfg.workers)
+    train_envs = make_vector_env(env_id, cfg.num_envs, seed, cfg.grasped_start_prob, cfg.workers)
+    test_envs = make_vector_env(env_id, cfg.num_envs, seed + 1, workers=cfg.workers)
     bar = tqdm(total=cfg.epochs * cfg.cycles, initial=start_epoch * cfg.cycles, disable=not progress,
                desc=f"HER {env_id}", unit="cycle", file=sys.stdout, dynamic_ncols=True)
     t0 = time.perf_counter() - wall_offset
@@ -140,8 +139,9 @@ def train_her(
                     bar.set_postfix(test_success=f"{last:.2f}", train_success=f"{np.mean(train_success):.2f}",
                                     q=f"{losses[-1]['mean_q']:.1f}", steps=env_steps)
             # Deterministic test episodes after every epoch.
-            test = evaluate_goal_policy(test_envs, deterministic, T, cfg.test_episodes,
-                                        seed=TEST_SEED_OFFSET + seed * 1000 + epoch)
+            with one_torch_thread():
+                test = evaluate_goal_policy(test_envs, deterministic, T, cfg.test_episodes,
+                                            seed=TEST_SEED_OFFSET + seed * 1000 + epoch)
             row = _epoch_row(epoch + 1, env_steps, buffer, agent, time.perf_counter() - t0, train_success, test, losses)
             metrics.append(row)
             bar.set_postfix(test_success=f"{row['test_success']:.2f}",
@@ -180,9 +180,10 @@ def run_cycle(agent: GoalAgent, cfg: HERConfig, envs: Any, buffer: EpisodeBuffer
     def behaviour(o: np.ndarray, g: np.ndarray) -> np.ndarray:
         return agent.act(o, g, explore=True, rng=rng)
 
-    rounds = cfg.episodes_per_cycle // envs.num_envs  # (1: one env per episode)
-    episodes = concat_episodes([collect_goal_episodes(envs, behaviour, horizon, seed=episode_seed + i * envs.num_envs)
-                                for i in range(rounds)])
+    rounds = cfg.episodes_per_cycle // cfg.num_envs
+    with one_torch_thread():
+        episodes = concat_episodes([collect_goal_episodes(envs, behaviour, horizon, seed=episode_seed + i * 7)
+                                    for i in range(rounds)])
     slots = buffer.store(episodes)
     # Normalise with the goals the learner will see: relabel the new episodes.
     fresh = sample_her_batch(buffer, len(slots) * horizon, cfg.strategy, cfg.k, reward_fn, rng, slots)

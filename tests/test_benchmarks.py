@@ -20,6 +20,8 @@ def test_throughput_smoke(tmp_path):
     assert proc.returncode == 0, proc.stderr
     data = json.loads(out.read_text())
     assert data["physics_floor_steps_per_s_per_core"] > 0
+    assert set(data["env_steps_per_s"]) == {"1x1", "2x1", "2x2", "2x8"}
+    assert all(ratio > 0 for ratio in data["env_ratio_to_floor"].values())
     assert set(data["updates"]) == {"baselines", "fast", "fast-bf16"}
     assert all(v["updates_per_s"]["median"] > 0 for v in data["updates"].values())
 

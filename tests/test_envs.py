@@ -157,3 +157,18 @@ def test_cached_joint_lookups_fall_back_for_another_joint_list():
         mine = u._utils.robot_get_obs(u.model, u.data, names)
         theirs = stock_utils.robot_get_obs(u.model, u.data, names)
         assert all(np.array_equal(a, b) for a, b in zip(mine, theirs, strict=True))
+
+
+def test_acting_runs_on_one_torch_thread_and_restores_the_count():
+    import torch
+
+    from her_lab.goal_agent import one_torch_thread
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(2)
+    try:
+        with one_torch_thread():
+            assert torch.get_num_threads() == 1
+        assert torch.get_num_threads() == 2
+    finally:
+        torch.set_num_threads(before)
