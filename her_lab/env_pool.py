@@ -4,7 +4,7 @@ gymnasium's ``AsyncVectorEnv`` runs one env per process: every vector step is on
 round trip per env, and on a 2-core machine those round trips, the parent's policy call
 and the workers' physics run in series, so two processes stepped no faster than one env
 in-process (benchmarks/RESULTS.md, Performance). ``GoalEnvPool`` puts several envs in
-each process: a step writes all actions to shared memory, sends each worker one byte-sized
+each process: a step writes all actions to shared memory, sends each worker one small
 command, and each worker steps its envs in turn and writes their observations back to
 shared memory. The round trips per step fall from one per env to one per worker.
 

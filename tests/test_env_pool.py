@@ -121,3 +121,15 @@ def test_a_killed_worker_is_reported_not_waited_for():
         pool.step(np.zeros((2, 4), dtype=np.float32))
     pool.close()
     assert not any(p.is_alive() for p in pool._processes)
+
+
+def test_an_env_that_cannot_be_built_in_a_worker_is_reported():
+    parent = os.getpid()
+
+    def builds_only_here() -> gym.Env:
+        if os.getpid() != parent:
+            raise RuntimeError("no env in a worker on purpose")
+        return _fetch()
+
+    with pytest.raises(EnvWorkerError, match="(?s)env worker 0.*no env in a worker on purpose"):
+        GoalEnvPool([builds_only_here] * 2, workers=2)
