@@ -123,7 +123,8 @@ class HERConfig:
     envs_per_worker: int = 1
     """Envs each worker steps in turn: a cycle's episodes are collected in rounds of
     workers x envs_per_worker episodes. More envs per worker, fewer pipe round trips per env
-    step (benchmarks/RESULTS.md, Performance); the tuned presets collect a cycle in one round."""
+    step (benchmarks/RESULTS.md, Performance). 0, as in the tuned presets: all of a cycle's
+    episodes in one round (episodes_per_cycle / workers envs per worker)."""
     test_episodes: int = 20
     """Deterministic test episodes after every epoch."""
     terminal_on_timeout: bool = False
@@ -138,17 +139,23 @@ class HERConfig:
         from her_lab.her import GoalStrategy
 
         GoalStrategy.parse(self.strategy)  # raises a clear error for an unknown name
-        if self.episodes_per_cycle % (self.workers * self.envs_per_worker):
+        if self.episodes_per_cycle % self.workers:
+            raise ValueError(
+                f"episodes_per_cycle ({self.episodes_per_cycle}) must be a multiple of "
+                f"workers ({self.workers}): each worker runs the same number of episodes"
+            )
+        if self.envs_per_worker < 0 or self.episodes_per_cycle % self.num_envs:
             raise ValueError(
                 f"episodes_per_cycle ({self.episodes_per_cycle}) must be a multiple of workers x "
                 f"envs_per_worker ({self.workers} x {self.envs_per_worker}): every env runs the same "
-                "number of episodes"
+                "number of episodes (envs_per_worker=0 collects a cycle in one round)"
             )
 
     @property
     def num_envs(self) -> int:
         """Envs stepped together: one round of a cycle's episodes."""
-        return self.workers * self.envs_per_worker
+        per_worker = self.envs_per_worker or self.episodes_per_cycle // self.workers
+        return self.workers * per_worker
 
     @property
     def relabel_probability(self) -> float:
@@ -198,7 +205,7 @@ HER_PRESETS: dict[str, HERConfig] = {
 # batches because a big matmul is cheaper per sample on a CPU than many small ones.
 _FAST_HER = HERConfig(
     episodes_per_cycle=16,
-    envs_per_worker=8,  # (all 16 episodes of a cycle in one round on the 2 workers)
+    envs_per_worker=0,  # all of a cycle's episodes in one round (16 on 2 workers: 8 each)
     n_batches=40,
     batch_size=2048,
     cycles=10,
@@ -207,13 +214,12 @@ _FAST_HER = HERConfig(
 )
 HER_TUNED: dict[str, HERConfig] = {
     "FetchReach-v4": _FAST_HER.replace(
-        episodes_per_cycle=4, envs_per_worker=2, n_batches=20, batch_size=256, cycles=5, epochs=10, random_eps=0.2
+        episodes_per_cycle=4, n_batches=20, batch_size=256, cycles=5, epochs=10, random_eps=0.2
     ),
     # Push has no grasped-start shortcut, so its values must propagate through the critic
     # alone: 4 episodes per cycle (4x more target updates per env step than PickAndPlace's
     # 16) with batches of 512. With the 16-episode recipe Push showed no learning by 280k steps.
-    "FetchPush-v4": _FAST_HER.replace(episodes_per_cycle=4, envs_per_worker=2, batch_size=512, cycles=40,
-                                      epochs=100),
+    "FetchPush-v4": _FAST_HER.replace(episodes_per_cycle=4, batch_size=512, cycles=40, epochs=100),
     "FetchPickAndPlace-v4": _FAST_HER.replace(epochs=200, grasped_start_prob=0.5),
 }
 

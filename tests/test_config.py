@@ -49,10 +49,12 @@ def test_config_dict_round_trip():
 def test_a_cycle_splits_evenly_over_the_envs():
     with pytest.raises(ValueError, match=r"multiple of workers x envs_per_worker \(2 x 3\)"):
         her_preset("FetchPush-v4").replace(envs_per_worker=3)
-    # the tuned presets step all of a cycle's episodes in one round
+    # the tuned presets step all of a cycle's episodes in one round, whatever the cycle
     for env_id in ("FetchReach-v4", "FetchPush-v4", "FetchPickAndPlace-v4"):
         cfg = her_preset(env_id)
-        assert cfg.num_envs == cfg.episodes_per_cycle == cfg.workers * cfg.envs_per_worker
+        assert cfg.envs_per_worker == 0 and cfg.num_envs == cfg.episodes_per_cycle
+        assert cfg.replace(episodes_per_cycle=1, workers=1).num_envs == 1
+    assert her_preset("FetchPush-v4").replace(envs_per_worker=1).num_envs == 2  # rounds of one env per worker
     # a checkpoint from before the field existed loads with one env per worker, as it was made
     old = config_to_dict(her_preset("FetchPush-v4"))
     del old["envs_per_worker"]
