@@ -150,13 +150,11 @@ def _apply_overrides(cfg, assignments: list[str]):
 
 
 def cmd_train(args: argparse.Namespace) -> int:
-    import signal
-
     from her_lab import runs
 
-    # A shell starts background jobs with SIGINT ignored; restore Ctrl+C (a KeyboardInterrupt,
-    # which leaves the last checkpoint intact) so `kill -INT` stops a run cleanly there too.
-    signal.signal(signal.SIGINT, signal.default_int_handler)
+    # Ctrl+C (and `kill -INT`, even of a background job) stops a run cleanly: a KeyboardInterrupt
+    # that leaves the last checkpoint intact, and one that cannot be lost on its way.
+    runs.install_ctrl_c_handler()
     from her_lab.envs import check_env_id, is_goal_env_id
 
     check_env_id(args.env_id)

@@ -13,6 +13,7 @@ import errno
 import json
 import os
 import pickle
+import signal
 import sys
 import zipfile
 from collections.abc import Iterator
@@ -42,6 +43,41 @@ class CheckpointError(ValueError):
 
 class RunDirError(ValueError):
     """A run directory that cannot be used as asked."""
+
+
+_ctrl_c_pending = False
+
+
+def install_ctrl_c_handler() -> None:
+    """Make Ctrl+C (SIGINT) raise KeyboardInterrupt in this process, and remember it.
+
+    Python drops an exception raised while a weakref callback or ``__del__`` runs
+    ("Exception ignored in ..."), and a signal can land there: the run would go on as if
+    nothing happened. The training loops call ``raise_pending_ctrl_c`` after every cycle
+    or step, which raises it again. A shell starts background jobs with SIGINT ignored;
+    this also restores it, so ``kill -INT`` stops such a run cleanly.
+    """
+    forget_pending_ctrl_c()
+    signal.signal(signal.SIGINT, _on_ctrl_c)
+
+
+def _on_ctrl_c(signum: int, frame: Any) -> None:
+    global _ctrl_c_pending
+    _ctrl_c_pending = True
+    raise KeyboardInterrupt
+
+
+def raise_pending_ctrl_c() -> None:
+    """Raise the KeyboardInterrupt of a Ctrl+C that was swallowed on its way (and forget it)."""
+    if _ctrl_c_pending:
+        forget_pending_ctrl_c()
+        raise KeyboardInterrupt
+
+
+def forget_pending_ctrl_c() -> None:
+    """The Ctrl+C was handled (its KeyboardInterrupt arrived): nothing is pending."""
+    global _ctrl_c_pending
+    _ctrl_c_pending = False
 
 
 class TrainingInterrupted(KeyboardInterrupt):

@@ -102,6 +102,7 @@ def train_ddpg(env_id: str, cfg: DDPGConfig, seed: int = 0, run_dir: Path | None
     step = 0
     try:
         for step in bar:
+            runs.raise_pending_ctrl_c()
             # Select a_t = mu(s_t) + N_t (pure exploration before learning starts).
             if step <= cfg.learning_starts:
                 act = env.action_space.sample()
@@ -134,6 +135,7 @@ def train_ddpg(env_id: str, cfg: DDPGConfig, seed: int = 0, run_dir: Path | None
                     save_ddpg_run(Path(run_dir), env_id, cfg, env, agent, metrics, seed, command, step)
         final = evaluate_ddpg(agent, eval_env, cfg.eval_episodes, EVAL_SEED_OFFSET + seed)
     except KeyboardInterrupt:
+        runs.forget_pending_ctrl_c()  # (it arrived: none is pending)
         # Ctrl+C: keep the agent of this moment; a DDPG run is short and restarts from scratch.
         saved = None
         if run_dir is not None:

@@ -134,6 +134,7 @@ def train_her(
                 train_success += success
                 env_steps += len(success) * T
                 bar.update(1)
+                runs.raise_pending_ctrl_c()
                 if cycle % 5 == 4 or cycle == cfg.cycles - 1:
                     last = metrics[-1]["test_success"] if metrics else float("nan")
                     bar.set_postfix(test_success=f"{last:.2f}", train_success=f"{np.mean(train_success):.2f}",
@@ -151,6 +152,7 @@ def train_her(
                              epoch + 1, env_steps, row["wall_time"])
                 checkpointed = epoch + 1
     except KeyboardInterrupt:
+        runs.forget_pending_ctrl_c()  # (it arrived: none is pending)
         # Ctrl+C: keep the agent of this moment (for eval/record/view) beside checkpoint.pt,
         # which stays the last completed epoch that --resume continues from.
         saved = None

@@ -145,3 +145,21 @@ def test_resume_removes_partial_writes_of_a_killed_run(tmp_path):
     assert runs.prepare_run_dir(tmp_path, resume=True) is True
     assert not (tmp_path / "learning_curve.png.tmp").exists()
     assert (tmp_path / "notes.txt.tmp").exists() and (tmp_path / runs.CHECKPOINT).exists()
+
+
+def test_a_ctrl_c_swallowed_on_its_way_still_stops_training(tmp_path):
+    """Python drops a KeyboardInterrupt raised while a weakref callback or __del__ runs
+    ("Exception ignored in ..."; it let a run go on in CI): the loop raises it again."""
+    from her_lab.config import her_preset
+    from her_lab.train_her import train_her
+
+    try:
+        runs._on_ctrl_c(signal.SIGINT, None)  # the handler, as the signal would call it ...
+    except KeyboardInterrupt:
+        pass  # ... and the exception lost, as Python loses it inside a callback
+    cfg = her_preset("FetchReach-v4").replace(epochs=1, cycles=3, episodes_per_cycle=1, workers=1, n_batches=2,
+                                               batch_size=32, test_episodes=1)
+    with pytest.raises(runs.TrainingInterrupted):
+        train_her("FetchReach-v4", cfg, seed=0, run_dir=tmp_path, progress=False)
+    assert runs.load_checkpoint(tmp_path / runs.INTERRUPTED)["progress"]["interrupted_in_cycle"] == 1
+    runs.raise_pending_ctrl_c()  # it was consumed: nothing is pending any more
