@@ -49,13 +49,14 @@ _ctrl_c_pending = False
 
 
 def install_ctrl_c_handler() -> None:
-    """Make Ctrl+C (SIGINT) raise KeyboardInterrupt in this process, and remember it.
+    """Ctrl+C (SIGINT) asks a training run to stop at the end of its current cycle (DDPG: step);
+    a second Ctrl+C stops it at once.
 
-    Python drops an exception raised while a weakref callback or ``__del__`` runs
-    ("Exception ignored in ..."), and a signal can land there: the run would go on as if
-    nothing happened. The training loops call ``raise_pending_ctrl_c`` after every cycle
-    or step, which raises it again. A shell starts background jobs with SIGINT ignored;
-    this also restores it, so ``kill -INT`` stops such a run cleanly.
+    The first press only records the request, and the loops call ``raise_pending_ctrl_c``
+    at those safe points. Raising from the handler itself could land anywhere: inside a
+    weakref callback Python drops the exception ("Exception ignored in ...") and the run
+    went on (seen in CI). A shell starts background jobs with SIGINT ignored; this also
+    restores it, so ``kill -INT`` stops such a run cleanly.
     """
     forget_pending_ctrl_c()
     signal.signal(signal.SIGINT, _on_ctrl_c)
@@ -63,8 +64,11 @@ def install_ctrl_c_handler() -> None:
 
 def _on_ctrl_c(signum: int, frame: Any) -> None:
     global _ctrl_c_pending
+    if _ctrl_c_pending:
+        raise KeyboardInterrupt  # the second Ctrl+C: now
     _ctrl_c_pending = True
-    raise KeyboardInterrupt
+    # (os.write: a print could re-enter a stream the signal interrupted)
+    os.write(2, b"\nCtrl+C: stopping at the end of this cycle (press again to stop at once)\n")
 
 
 def raise_pending_ctrl_c() -> None:

@@ -147,16 +147,15 @@ def test_resume_removes_partial_writes_of_a_killed_run(tmp_path):
     assert (tmp_path / "notes.txt.tmp").exists() and (tmp_path / runs.CHECKPOINT).exists()
 
 
-def test_a_ctrl_c_swallowed_on_its_way_still_stops_training(tmp_path):
-    """Python drops a KeyboardInterrupt raised while a weakref callback or __del__ runs
-    ("Exception ignored in ..."; it let a run go on in CI): the loop raises it again."""
+def test_ctrl_c_stops_at_the_end_of_the_cycle_and_twice_at_once(tmp_path):
+    """The first Ctrl+C is only recorded (raised inside a weakref callback, Python would drop
+    it: a run went on in CI); the loop stops at the end of the cycle, a second press at once."""
     from her_lab.config import her_preset
     from her_lab.train_her import train_her
 
-    try:
-        runs._on_ctrl_c(signal.SIGINT, None)  # the handler, as the signal would call it ...
-    except KeyboardInterrupt:
-        pass  # ... and the exception lost, as Python loses it inside a callback
+    runs._on_ctrl_c(signal.SIGINT, None)  # the handler, as the first signal calls it: recorded
+    with pytest.raises(KeyboardInterrupt):
+        runs._on_ctrl_c(signal.SIGINT, None)  # the second: at once (the first is still pending)
     cfg = her_preset("FetchReach-v4").replace(epochs=1, cycles=3, episodes_per_cycle=1, workers=1, n_batches=2,
                                                batch_size=32, test_episodes=1)
     with pytest.raises(runs.TrainingInterrupted):
