@@ -223,7 +223,7 @@ def _restore(run_dir: Path, env_id: str, cfg: HERConfig, seed: int, agent: GoalA
     """Load checkpoint.pt (and the resume state it names, if there) into agent, buffer and rng."""
     ckpt = runs.load_checkpoint(run_dir / runs.CHECKPOINT, env_id)
     saved_cfg = config_from_dict("her", ckpt["config"])
-    if saved_cfg.replace(epochs=cfg.epochs) != cfg:
+    if _same_layout_spelled_alike(saved_cfg.replace(epochs=cfg.epochs)) != _same_layout_spelled_alike(cfg):
         raise runs.RunDirError(
             f"--resume with a different config than {run_dir / runs.CONFIG}; "
             "resume with the same preset and options (only --epochs may change)"
@@ -245,6 +245,11 @@ def _restore(run_dir: Path, env_id: str, cfg: HERConfig, seed: int, agent: GoalA
         rng = np.random.default_rng([seed, start_epoch])
     runs.write_metrics(metrics, run_dir / runs.METRICS)  # drops any row past the checkpoint
     return metrics, start_epoch, int(progress["env_steps"]), float(progress["wall_time"]), rng
+
+
+def _same_layout_spelled_alike(cfg: HERConfig) -> HERConfig:
+    """envs_per_worker written out (0 means "a cycle in one round"): the same run either way."""
+    return cfg.replace(envs_per_worker=cfg.num_envs // cfg.workers)
 
 
 def save_her_run(run_dir: Path, env_id: str, cfg: HERConfig, dims: dict[str, int], agent: GoalAgent,

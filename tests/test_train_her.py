@@ -35,6 +35,16 @@ def test_resume_refuses_a_changed_config(tmp_path):
         train_her("FetchReach-v4", tiny(epochs=2, k=2), seed=0, run_dir=tmp_path, resume=True, progress=False)
 
 
+def test_resume_accepts_the_same_env_layout_spelled_otherwise(tmp_path):
+    # tiny() collects its 2 episodes in one round (envs_per_worker=0: 2 envs on 1 worker)
+    train_her("FetchReach-v4", tiny(epochs=1, envs_per_worker=2), seed=0, run_dir=tmp_path, progress=False)
+    resumed = train_her("FetchReach-v4", tiny(epochs=2), seed=0, run_dir=tmp_path, resume=True, progress=False)
+    assert [m["epoch"] for m in resumed.metrics] == [1, 2]
+    with pytest.raises(runs.RunDirError, match="different config"):  # rounds of one env: another run
+        train_her("FetchReach-v4", tiny(epochs=3, envs_per_worker=1), seed=0, run_dir=tmp_path, resume=True,
+                  progress=False)
+
+
 def test_truncated_checkpoint_is_a_clear_error(tmp_path):
     train_her("FetchReach-v4", tiny(epochs=1), seed=0, run_dir=tmp_path, progress=False)
     data = (tmp_path / runs.CHECKPOINT).read_bytes()
