@@ -1,8 +1,9 @@
 """Throughput against the machine's floors, measured in one run.
 
 1. Environment: Fetch env steps/s with one env in-process and with W worker processes
-   holding 1, 2, 8 envs each (her_lab's vector envs, a fixed random policy), beside the physics floor: the time spent inside ``mujoco.mj_step`` by
-   an env taking the same random steps and resets, per env step. (Physics cost depends on
+   holding 1, 2, 8 envs each (her_lab's vector envs, a fixed random policy), beside the
+   physics floor: the time spent inside ``mujoco.mj_step`` by an env taking the same
+   random steps and resets, per env step. (Physics cost depends on
    the state: from the reset pose it is about twice the cost of the arm moving, and each
    reset itself runs 10 steps' worth of physics, so the floor is timed on real steps.)
 2. Updates: DDPG + HER updates/s at each preset's network and batch size, beside the FLOP

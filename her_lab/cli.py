@@ -152,8 +152,8 @@ def _apply_overrides(cfg, assignments: list[str]):
 def cmd_train(args: argparse.Namespace) -> int:
     from her_lab import runs
 
-    # Ctrl+C (and `kill -INT`, even of a background job) stops a run cleanly: a KeyboardInterrupt
-    # that leaves the last checkpoint intact, and one that cannot be lost on its way.
+    # Ctrl+C (and `kill -INT`, even of a background job) stops a run cleanly at the end of its
+    # cycle, leaving the last checkpoint intact; a second Ctrl+C stops it at once.
     runs.install_ctrl_c_handler()
     from her_lab.envs import check_env_id, is_goal_env_id
 

@@ -127,10 +127,10 @@ class GoalEnvPool(gym.vector.VectorEnv):
         shared = _SharedArrays(ctx, specs)
         self._arrays = shared.views()
         per_worker = n // workers
-        for w in range(workers):
+        self._blocks = [slice(w * per_worker, (w + 1) * per_worker) for w in range(workers)]  # env indices
+        for w, block in enumerate(self._blocks):
             parent_end, child_end = ctx.Pipe()
-            block = env_fns[w * per_worker:(w + 1) * per_worker]
-            process = ctx.Process(target=_worker, args=(child_end, parent_end, block, w * per_worker, shared),
+            process = ctx.Process(target=_worker, args=(child_end, parent_end, env_fns[block], block.start, shared),
                                   name=f"her_lab-env-worker-{w}", daemon=True)
             process.start()
             child_end.close()
@@ -148,9 +148,8 @@ class GoalEnvPool(gym.vector.VectorEnv):
             seeds = list(seed)
             if len(seeds) != self.num_envs:
                 raise ValueError(f"reset got {len(seeds)} seeds for {self.num_envs} envs")
-        per_worker = self.num_envs // len(self._pipes)
-        for w, pipe in enumerate(self._pipes):
-            self._send(pipe, ("reset", (seeds[w * per_worker:(w + 1) * per_worker], options)))
+        for pipe, block in zip(self._pipes, self._blocks, strict=True):
+            self._send(pipe, ("reset", (seeds[block], options)))
         self._wait_all()
         return self._observation(), {}
 

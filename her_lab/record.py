@@ -23,6 +23,7 @@ import numpy as np
 
 from her_lab import __version__
 from her_lab.her import GoalStrategy, RewardFn, candidate_goals
+from her_lab.rollout import uniform_random_policy, zero_policy
 
 FORMAT = "her_lab.recording"
 FORMAT_VERSION = 1
@@ -229,8 +230,6 @@ def resolve_policy(policy: "str | Path | GoalAgentLike", action_space: gym.space
 
 
 def _fixed_policy(kind: str, space: gym.spaces.Box, seed: int) -> Policy:
-    from her_lab.rollout import uniform_random_policy, zero_policy
-
     return zero_policy(space.shape[0]) if kind == "zero" else uniform_random_policy(space, seed)
 
 

@@ -72,7 +72,7 @@ def _on_ctrl_c(signum: int, frame: Any) -> None:
 
 
 def raise_pending_ctrl_c() -> None:
-    """Raise the KeyboardInterrupt of a Ctrl+C that was swallowed on its way (and forget it)."""
+    """Raise the KeyboardInterrupt a first Ctrl+C asked for, at this safe point (and forget it)."""
     if _ctrl_c_pending:
         forget_pending_ctrl_c()
         raise KeyboardInterrupt
