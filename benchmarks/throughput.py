@@ -1,7 +1,8 @@
 """Throughput against the machine's floors, measured in one run.
 
-1. Environment: Fetch env steps/s with one env in-process and with W worker processes
-   holding 1, 2, 8 envs each (her_lab's vector envs, a fixed random policy), beside the
+1. Environment: Fetch env steps/s with one env in-process and with W workers holding 1,
+   2, 8 envs each (``GoalEnvPool``: this process steps one block, W - 1 worker processes
+   the others) (her_lab's vector envs, a fixed random policy), beside the
    physics floor: the time spent inside ``mujoco.mj_step`` by an env taking the same
    random steps and resets, per env step. (Physics cost depends on
    the state: from the reset pose it is about twice the cost of the arm moving, and each
@@ -109,6 +110,35 @@ def mlp_update_flops(in_dim: int, act_dim: int, hidden: tuple[int, ...], batch: 
     return 3 * critic + (actor + critic) + (3 * actor + 2 * critic)
 
 
+def update_matmul_shapes(in_dim: int, act_dim: int, hidden: tuple[int, ...], batch: int) -> list[tuple[int, int, int, int]]:
+    """(m, k, n, count) of the matmuls that ``mlp_update_flops`` counts, per layer i -> o:
+    forward x @ W^T (B, i, o), input gradient g @ W (B, o, i), weight gradient g^T @ x
+    (o, B, i). Critic: 3 forwards (its loss, the targets, the actor loss), 2 input and 1
+    weight gradients; actor: 2 forwards (its loss, the targets), 1 of each gradient."""
+    shapes = []
+    for net_in, out, fwd, dgrad, wgrad in ((in_dim + act_dim, 1, 3, 2, 1), (in_dim, act_dim, 2, 1, 1)):
+        dims = [net_in, *hidden, out]
+        for i, o in zip(dims[:-1], dims[1:]):
+            shapes += [(batch, i, o, fwd), (batch, o, i, dgrad), (o, batch, i, wgrad)]
+    return shapes
+
+
+def matmul_seconds_at_shapes(shapes: list[tuple[int, int, int, int]], threads: int, reps: int = 50) -> float:
+    """Time of those matmuls run alone, each shape timed in a tight loop (warm caches, no
+    other work between them): the floor of an update at its own shapes."""
+    torch.set_num_threads(threads)
+    total = 0.0
+    for m, k, n, count in shapes:
+        a, b = torch.randn(m, k), torch.randn(k, n)
+        for _ in range(3):
+            a @ b
+        t0 = time.perf_counter()
+        for _ in range(reps):
+            a @ b
+        total += count * (time.perf_counter() - t0) / reps
+    return total
+
+
 def matmul_flops_per_second(threads: int, n: int = 1024, reps: int = 100) -> float:
     torch.set_num_threads(threads)
     a, b = torch.randn(n, n), torch.randn(n, n)
@@ -120,7 +150,8 @@ def matmul_flops_per_second(threads: int, n: int = 1024, reps: int = 100) -> flo
     return 2.0 * n**3 * reps / (time.perf_counter() - t0)
 
 
-def updates_per_second(preset: str, threads: int, n: int, bf16: bool = False) -> tuple[float, float]:
+def updates_per_second(preset: str, threads: int, n: int, bf16: bool = False) -> tuple[float, float, list]:
+    """(updates/s, FLOPs per update, the update's matmul shapes) on a random batch."""
     cfg = her_preset(ENV_ID, preset).replace(bf16_matmuls=bf16)
     torch.set_num_threads(threads)
     agent, dims = agent_for_env(cfg, ENV_ID)
@@ -138,8 +169,9 @@ def updates_per_second(preset: str, threads: int, n: int, bf16: bool = False) ->
     t0 = time.perf_counter()
     for _ in range(n):
         agent.learn(batch)
-    flops = mlp_update_flops(dims["obs_dim"] + 3, dims["act_dim"], cfg.hidden_sizes, b)
-    return n / (time.perf_counter() - t0), flops
+    elapsed = time.perf_counter() - t0
+    net_dims = (dims["obs_dim"] + 3, dims["act_dim"], cfg.hidden_sizes, b)
+    return n / elapsed, mlp_update_flops(*net_dims), update_matmul_shapes(*net_dims)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -167,9 +199,12 @@ def main(argv: list[str] | None = None) -> int:
         runs = [updates_per_second(preset, args.threads, args.updates, bf16) for _ in r]
         ups, flops = spread([x[0] for x in runs]), runs[0][1]
         floor_ups = matmul["median"] / flops  # (the float32 floor, for bf16 too)
+        at_shapes = spread([matmul_seconds_at_shapes(runs[0][2], args.threads) for _ in r])
         updates[name] = {"batch_size": her_preset(ENV_ID, preset).batch_size, "updates_per_s": ups,
-                           "gflop_per_update": flops / 1e9, "flop_floor_updates_per_s": floor_ups,
-                           "ratio_to_floor": floor_ups / ups["median"]}
+                         "gflop_per_update": flops / 1e9, "flop_floor_updates_per_s": floor_ups,
+                         "ratio_to_floor": floor_ups / ups["median"],
+                         "float32_matmuls_alone_ms": {k: v * 1e3 for k, v in at_shapes.items()},
+                         "ratio_to_matmuls_alone": 1.0 / (ups["median"] * at_shapes["median"])}
     physics_sps = 1.0 / floor["median"]
     result = {
         "env_id": ENV_ID, "cpu_count": os.cpu_count(), "threads": args.threads,

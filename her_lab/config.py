@@ -119,7 +119,9 @@ class HERConfig:
     n_batches: int = 40
     """Optimisation steps per cycle."""
     workers: int = 2
-    """Env worker processes (``her_lab.env_pool``); 1 steps the envs in the learner's process."""
+    """Processes stepping envs (``her_lab.env_pool``), the learner's own included: it steps
+    one block of envs while workers - 1 worker processes step the others; 1 steps them all
+    in the learner's process."""
     envs_per_worker: int = 1
     """Envs each worker steps in turn: a cycle's episodes are collected in rounds of
     workers x envs_per_worker episodes. More envs per worker, fewer pipe round trips per env

@@ -6,7 +6,9 @@ and the workers' physics run in series, so two processes stepped no faster than 
 in-process (benchmarks/RESULTS.md, Performance). ``GoalEnvPool`` puts several envs in
 each process: a step writes all actions to shared memory, sends each worker one small
 command, and each worker steps its envs in turn and writes their observations back to
-shared memory. The round trips per step fall from one per env to one per worker.
+shared memory. The round trips per step fall from one per env to one per worker. The
+parent steps the first block itself meanwhile (W workers = this process + W - 1 worker
+processes), so no process sits waiting on a pipe while holding on to a core.
 
 It keeps gymnasium's conventions, so a pool and ``AsyncVectorEnv`` give bit-identical
 episodes: ``reset(seed=s)`` seeds env i with ``s + i`` (or takes one seed per env),
@@ -46,35 +48,44 @@ class _SharedArrays:
                 for name, (shape, dtype) in self.specs.items()}
 
 
+def _step_block(envs: Sequence[gym.Env], first: int, arrays: dict[str, np.ndarray]) -> None:
+    """Step envs first, first + 1, ... with their actions; write what they return."""
+    for j, env in enumerate(envs):
+        i = first + j
+        obs, reward, terminated, truncated, info = env.step(arrays["action"][i])
+        _write_obs(arrays, i, obs)
+        arrays["reward"][i] = reward
+        arrays["terminated"][i], arrays["truncated"][i] = terminated, truncated
+        arrays["is_success"][i] = info.get("is_success", 0.0)
+
+
+def _reset_block(envs: Sequence[gym.Env], first: int, arrays: dict[str, np.ndarray],
+                 seeds: Sequence[int | None], options: dict[str, Any] | None) -> None:
+    for j, env in enumerate(envs):
+        obs, _ = env.reset(seed=seeds[j], options=options)
+        _write_obs(arrays, first + j, obs)
+
+
+def _write_obs(arrays: dict[str, np.ndarray], i: int, obs: dict[str, np.ndarray]) -> None:
+    for key in GOAL_KEYS:
+        arrays[key][i] = obs[key]
+
+
 def _worker(pipe: Any, parent_end: Any, env_fns: Sequence[Callable[[], gym.Env]], first: int,
             shared: _SharedArrays) -> None:
     """Build this worker's envs (indices first, first + 1, ...), then serve step/reset/close."""
     parent_end.close()
     arrays = shared.views()
     envs: list[gym.Env] = []
-
-    def write(i: int, obs: dict[str, np.ndarray]) -> None:
-        for key in GOAL_KEYS:
-            arrays[key][i] = obs[key]
-
     try:
         envs = [fn() for fn in env_fns]
         pipe.send(("ok", None))
         while True:
             command, payload = pipe.recv()
             if command == "step":
-                for j, env in enumerate(envs):
-                    i = first + j
-                    obs, reward, terminated, truncated, info = env.step(arrays["action"][i])
-                    write(i, obs)
-                    arrays["reward"][i] = reward
-                    arrays["terminated"][i], arrays["truncated"][i] = terminated, truncated
-                    arrays["is_success"][i] = info.get("is_success", 0.0)
+                _step_block(envs, first, arrays)
             elif command == "reset":
-                seeds, options = payload
-                for j, env in enumerate(envs):
-                    obs, _ = env.reset(seed=seeds[j], options=options)
-                    write(first + j, obs)
+                _reset_block(envs, first, arrays, *payload)
             elif command == "close":
                 break
             pipe.send(("ok", None))
@@ -92,18 +103,23 @@ def _worker(pipe: Any, parent_end: Any, env_fns: Sequence[Callable[[], gym.Env]]
 
 
 class GoalEnvPool(gym.vector.VectorEnv):
-    """``len(env_fns)`` goal envs spread evenly over ``workers`` processes.
+    """``len(env_fns)`` goal envs spread evenly over ``workers`` processes, this one included.
 
     Each worker owns a contiguous block of envs, so env i is always in the same process and
-    the pool steps exactly like gymnasium's vector envs with auto-reset disabled.
+    the pool steps exactly like gymnasium's vector envs with auto-reset disabled. Block 0
+    is stepped here, while the worker processes step theirs: with W cores, W - 1 processes
+    and this one, and no process that only waits on a pipe and takes a core's time
+    slices from the envs (2 cores: 1.2x the env steps of 2 worker processes,
+    benchmarks/RESULTS.md).
     """
 
     def __init__(self, env_fns: Sequence[Callable[[], gym.Env]], workers: int, context: str = "fork"):
         self._pipes: list[Any] = []
         self._processes: list[Any] = []
+        self._local_envs: list[gym.Env] = []
         self._waiting, self.closed = False, False
         if workers < 1 or len(env_fns) % workers:
-            raise ValueError(f"{len(env_fns)} envs cannot be split evenly over {workers} worker processes; "
+            raise ValueError(f"{len(env_fns)} envs cannot be split evenly over {workers} workers; "
                              "choose a number of envs that is a multiple of workers")
         probe = env_fns[0]()  # read the spaces in this process (the workers build their own envs)
         self.single_observation_space = probe.observation_space
@@ -128,7 +144,7 @@ class GoalEnvPool(gym.vector.VectorEnv):
         self._arrays = shared.views()
         per_worker = n // workers
         self._blocks = [slice(w * per_worker, (w + 1) * per_worker) for w in range(workers)]  # env indices
-        for w, block in enumerate(self._blocks):
+        for w, block in enumerate(self._blocks[1:], start=1):
             parent_end, child_end = ctx.Pipe()
             process = ctx.Process(target=_worker, args=(child_end, parent_end, env_fns[block], block.start, shared),
                                   name=f"her_lab-env-worker-{w}", daemon=True)
@@ -136,6 +152,11 @@ class GoalEnvPool(gym.vector.VectorEnv):
             child_end.close()
             self._pipes.append(parent_end)
             self._processes.append(process)
+        try:  # block 0's envs, while the workers build theirs
+            self._local_envs = [fn() for fn in env_fns[self._blocks[0]]]
+        except BaseException:
+            self.close()
+            raise
         self._wait_all()  # every worker built its envs (or its error is raised here)
 
     # ------------------------------------------------------------------ the VectorEnv API
@@ -148,9 +169,9 @@ class GoalEnvPool(gym.vector.VectorEnv):
             seeds = list(seed)
             if len(seeds) != self.num_envs:
                 raise ValueError(f"reset got {len(seeds)} seeds for {self.num_envs} envs")
-        for pipe, block in zip(self._pipes, self._blocks, strict=True):
+        for pipe, block in zip(self._pipes, self._blocks[1:], strict=True):
             self._send(pipe, ("reset", (seeds[block], options)))
-        self._wait_all()
+        self._run_here(_reset_block, self._local_envs, 0, self._arrays, seeds[self._blocks[0]], options)
         return self._observation(), {}
 
     def step(self, actions: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray, np.ndarray,
@@ -159,7 +180,7 @@ class GoalEnvPool(gym.vector.VectorEnv):
         self._arrays["action"][:] = actions
         for pipe in self._pipes:
             self._send(pipe, ("step", None))
-        self._wait_all()
+        self._run_here(_step_block, self._local_envs, 0, self._arrays)
         a = self._arrays
         info = {"is_success": a["is_success"].copy(), "_is_success": np.ones(self.num_envs, dtype=bool)}
         return self._observation(), a["reward"].copy(), a["terminated"].copy(), a["truncated"].copy(), info
@@ -182,6 +203,8 @@ class GoalEnvPool(gym.vector.VectorEnv):
                 process.join()
         for pipe in self._pipes:
             pipe.close()
+        for env in self._local_envs:
+            env.close()
 
     def __del__(self) -> None:
         if not getattr(self, "closed", True):
@@ -200,9 +223,23 @@ class GoalEnvPool(gym.vector.VectorEnv):
             raise EnvWorkerError(self._died()) from err
         self._waiting = True
 
+    def _run_here(self, block_fn: Callable[..., None], *args: Any) -> None:
+        """Step or reset block 0 in this process, then wait for the workers' blocks."""
+        try:
+            block_fn(*args)
+        except Exception:
+            message = f"an env raised in this process (block 0):\n{traceback.format_exc()}"
+            try:
+                self._wait_all()  # (the workers' replies, so that none is left in a pipe)
+            except EnvWorkerError as also:
+                message += f"\n{also}"
+            self.close()
+            raise EnvWorkerError(message) from None
+        self._wait_all()
+
     def _wait_all(self) -> None:
         errors = []
-        for w, pipe in enumerate(self._pipes):
+        for w, pipe in enumerate(self._pipes, start=1):
             try:
                 status, payload = pipe.recv()
             except (EOFError, OSError) as err:

@@ -210,7 +210,8 @@ def make_vector_env(
 
     ``workers`` defaults to as many as there are cores (at most ``num_envs``, and a divisor
     of it); with one, the envs step in this process (gymnasium's ``SyncVectorEnv``), with
-    more, each worker process steps its share of the envs (``her_lab.env_pool.GoalEnvPool``).
+    W > 1, this process steps one share of the envs and W - 1 worker processes the others
+    (``her_lab.env_pool.GoalEnvPool``).
     Auto-reset is disabled: Fetch episodes all last exactly T steps, so the loop resets
     every env together and keeps s_T, the final state HER needs.
     """
@@ -222,7 +223,7 @@ def make_vector_env(
         def thunk() -> gym.Env:
             import torch
 
-            if os.getpid() != parent_pid:  # a worker process (the pool also calls one thunk here, for the spaces)
+            if os.getpid() != parent_pid:  # a worker process (the pool builds its spaces probe and block 0 here)
                 signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl+C is the parent's to handle
                 torch.set_num_threads(1)  # one core per worker; the learner's threads stay as they are
             env = make_env(env_id)

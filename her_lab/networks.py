@@ -80,18 +80,34 @@ class PaperCritic(nn.Module):
         return self.out(h).squeeze(-1)
 
 
+class Float32Linear(nn.Linear):
+    """A Linear that stays float32 under bf16 autocast (``HERConfig.bf16_matmuls``).
+
+    For an MLP's first and last layers. The last one writes Q-values and actions: in
+    bfloat16 a Q near -20 could only move in steps of 0.125, coarser than the TD errors the
+    critic learns from. The first one is a thin matmul (in_dim ~30) that costs more to run
+    in bf16 than in float32 on the CPU. Outside autocast it is exactly ``nn.Linear``.
+    """
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        with torch.autocast(x.device.type, enabled=False):
+            return super().forward(x.float())
+
+
 def mlp(in_dim: int, hidden: tuple[int, ...], out_dim: int) -> nn.Sequential:
     """Linear -> ReLU for each hidden width, then a linear output layer.
 
     The ReLUs work in place on their Linear's output (which nothing else keeps): the same
     numbers, one tensor allocation less per layer (1.04x and 1.13x faster batch-512
-    updates in two A/B measurements on a loaded machine: a few percent).
+    updates in two A/B measurements on a loaded machine: a few percent). The first and last
+    layers are ``Float32Linear``: only the hidden layers' matmuls go to bf16 when it is on.
     """
     layers: list[nn.Module] = []
-    for width in hidden:
-        layers += [nn.Linear(in_dim, width), nn.ReLU(inplace=True)]
+    for i, width in enumerate(hidden):
+        linear = Float32Linear if i == 0 else nn.Linear
+        layers += [linear(in_dim, width), nn.ReLU(inplace=True)]
         in_dim = width
-    layers.append(nn.Linear(in_dim, out_dim))
+    layers.append(Float32Linear(in_dim, out_dim))
     return nn.Sequential(*layers)
 
 

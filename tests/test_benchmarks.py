@@ -24,6 +24,18 @@ def test_throughput_smoke(tmp_path):
     assert all(ratio > 0 for ratio in data["env_ratio_to_floor"].values())
     assert set(data["updates"]) == {"baselines", "fast", "fast-bf16"}
     assert all(v["updates_per_s"]["median"] > 0 for v in data["updates"].values())
+    assert all(v["float32_matmuls_alone_ms"]["median"] > 0 for v in data["updates"].values())
+
+
+def test_the_matmul_shapes_add_up_to_the_flop_count():
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    try:
+        import throughput
+    finally:
+        sys.path.remove(str(ROOT / "benchmarks"))
+    args = (28, 4, (256, 256, 256), 512)
+    shapes = throughput.update_matmul_shapes(*args)
+    assert sum(2.0 * m * k * n * count for m, k, n, count in shapes) == throughput.mlp_update_flops(*args)
 
 
 def test_pendulum_benchmark_smoke(tmp_path):

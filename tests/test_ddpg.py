@@ -3,7 +3,7 @@ import pytest
 import torch
 
 from her_lab.ddpg import DDPG, actor_loss, critic_loss, critic_targets, soft_update
-from her_lab.networks import MLPActor, PaperActor, PaperCritic
+from her_lab.networks import MLPActor, MLPCritic, PaperActor, PaperCritic, mlp
 
 
 def test_soft_update_arithmetic():
@@ -135,3 +135,20 @@ def test_bf16_matmuls_track_the_float32_update():
     for _ in range(200):
         last = mixed.update(batch)["critic_loss"]
     assert last < 0.5 * first
+
+
+def test_under_bf16_only_the_hidden_layers_leave_float32():
+    """Q-values and the thin input layer stay float32; the 256x256 matmuls go to bfloat16."""
+    net = mlp(31, (256, 256, 256), 1)
+    dtypes = {}
+    for name, layer in net.named_children():
+        if isinstance(layer, torch.nn.Linear):
+            layer.register_forward_hook(lambda m, i, o, name=name: dtypes.__setitem__(name, o.dtype))
+    with torch.autocast("cpu", dtype=torch.bfloat16):
+        q = net(torch.randn(8, 31))
+    assert q.dtype == torch.float32
+    assert dtypes == {"0": torch.float32, "2": torch.bfloat16, "4": torch.bfloat16, "6": torch.float32}
+    # outside autocast the network is a plain float32 MLP, with the same parameter names as ever
+    assert [k for k, _ in net.named_parameters()][::2] == ["0.weight", "2.weight", "4.weight", "6.weight"]
+    critic = MLPCritic(28, 4, (256, 256, 256), torch.ones(4))
+    assert critic(torch.randn(5, 28), torch.randn(5, 4)).dtype == torch.float32

@@ -72,7 +72,8 @@ def test_returned_arrays_are_copies():
 def test_make_vector_env_spreads_the_envs_over_the_cores():
     envs = make_vector_env(ENV_ID, 4, seed=0, workers=2)
     try:
-        assert isinstance(envs, GoalEnvPool) and envs.num_envs == 4 and len(envs._processes) == 2
+        assert isinstance(envs, GoalEnvPool) and envs.num_envs == 4
+        assert len(envs._processes) == 1 and len(envs._local_envs) == 2  # block 0 steps in this process
     finally:
         envs.close()
     inprocess = make_vector_env(ENV_ID, 3, seed=0, workers=1)
@@ -81,7 +82,7 @@ def test_make_vector_env_spreads_the_envs_over_the_cores():
 
 
 def test_bad_layouts_and_non_goal_envs_are_refused():
-    with pytest.raises(ValueError, match="cannot be split evenly over 2 worker processes"):
+    with pytest.raises(ValueError, match="cannot be split evenly over 2 workers"):
         GoalEnvPool([_fetch] * 3, workers=2)
     with pytest.raises(ValueError, match="is for goal envs"):
         GoalEnvPool([lambda: gym.make("Pendulum-v1")] * 2, workers=2)
@@ -112,6 +113,17 @@ def test_an_error_inside_a_worker_is_raised_with_its_traceback():
     assert pool.closed and not any(p.is_alive() for p in pool._processes)
 
 
+def test_an_error_in_the_block_stepped_here_is_raised_and_stops_the_workers():
+    pool = GoalEnvPool([lambda: _Breaks(_fetch()), _fetch, _fetch, _fetch], workers=2)
+    pool.reset(seed=0)
+    action = np.zeros((4, 4), dtype=np.float32)
+    pool.step(action)
+    pool.step(action)
+    with pytest.raises(EnvWorkerError, match="(?s)in this process.*the env broke on purpose"):
+        pool.step(action)
+    assert pool.closed and not any(p.is_alive() for p in pool._processes)
+
+
 def test_a_killed_worker_is_reported_not_waited_for():
     pool = GoalEnvPool([_fetch] * 2, workers=2)
     pool.reset(seed=0)
@@ -131,5 +143,5 @@ def test_an_env_that_cannot_be_built_in_a_worker_is_reported():
             raise RuntimeError("no env in a worker on purpose")
         return _fetch()
 
-    with pytest.raises(EnvWorkerError, match="(?s)env worker 0.*no env in a worker on purpose"):
+    with pytest.raises(EnvWorkerError, match="(?s)env worker 1.*no env in a worker on purpose"):
         GoalEnvPool([builds_only_here] * 2, workers=2)
