@@ -133,9 +133,11 @@ class HERConfig:
     """Ablation only: wrongly treat the last step of each episode as terminal."""
     torch_threads: int = 2
     bf16_matmuls: bool = False
-    """Mixed precision for the updates: matmuls in bfloat16 (torch.autocast), weights, losses
-    and Adam in float32. 1.4x faster updates on this machine's AMX CPU; not yet validated on
-    Push, so off by default (benchmarks/RESULTS.md, Performance)."""
+    """Mixed precision for the updates: the hidden layers' matmuls in bfloat16 (torch.autocast);
+    first and last layers, weights, losses and Adam in float32. 1.3x faster updates on an
+    AMX CPU (slower without AVX512-BF16/AMX). Two Push seeds learned within float32's seed
+    spread (0.84, 0.83 at 400k steps; float32: 0.94, 0.19), too few to make it the default
+    (benchmarks/RESULTS.md, Performance)."""
 
     def __post_init__(self) -> None:
         from her_lab.her import GoalStrategy

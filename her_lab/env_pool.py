@@ -107,10 +107,9 @@ class GoalEnvPool(gym.vector.VectorEnv):
 
     Each worker owns a contiguous block of envs, so env i is always in the same process and
     the pool steps exactly like gymnasium's vector envs with auto-reset disabled. Block 0
-    is stepped here, while the worker processes step theirs: with W cores, W - 1 processes
-    and this one, and no process that only waits on a pipe and takes a core's time
-    slices from the envs (2 cores: 1.2x the env steps of 2 worker processes,
-    benchmarks/RESULTS.md).
+    is stepped here, while the worker processes step theirs: W - 1 processes and this
+    one, rather than a parent that only waits on pipes beside W workers (on 2 cores
+    1.05-1.15x the env steps/s, benchmarks/RESULTS.md, Performance).
     """
 
     def __init__(self, env_fns: Sequence[Callable[[], gym.Env]], workers: int, context: str = "fork"):

@@ -84,9 +84,11 @@ class Float32Linear(nn.Linear):
     """A Linear that stays float32 under bf16 autocast (``HERConfig.bf16_matmuls``).
 
     For an MLP's first and last layers. The last one writes Q-values and actions: in
-    bfloat16 a Q near -20 could only move in steps of 0.125, coarser than the TD errors the
-    critic learns from. The first one is a thin matmul (in_dim ~30) that costs more to run
-    in bf16 than in float32 on the CPU. Outside autocast it is exactly ``nn.Linear``.
+    bfloat16 (8 bits of mantissa) a Q between -4 and -8 moves in steps of 0.03, while on
+    FetchPush the critic's early TD errors are ~0.1 (critic loss 0.004-0.04 in the first
+    20 epochs): rounding would add a tenth of that as noise. The first layer is a thin
+    matmul (in_dim ~30) that runs slower in bf16 than in float32 on the CPU. Outside
+    autocast it is exactly ``nn.Linear``.
     """
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
