@@ -1,16 +1,43 @@
-"""What every benchmark script shares: the median/min-max summary and writing its result."""
+"""What every benchmark script shares: the median/min-max summary, timed random steps, writing a result."""
 
 from __future__ import annotations
 
 import json
 import statistics
+import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 
 def spread(values: list[float]) -> dict[str, float]:
     """Median and min-max of repeated measurements (these machines are noisy)."""
     return {"median": statistics.median(values), "min": min(values), "max": max(values), "n": len(values)}
+
+
+def seconds_of_random_steps(env: Any, steps: int, action_shape: tuple[int, ...], seed: int = 0,
+                            started: Callable[[], None] | None = None) -> float:
+    """Wall seconds of ``steps`` steps with fixed random actions in [-1, 1], a reset every 50
+    steps, after a seeded reset that is not timed (``started`` is called after it); closes ``env``."""
+    actions = np.random.default_rng(seed).uniform(-1, 1, (steps, *action_shape)).astype(np.float32)
+    env.reset(seed=seed)
+    if started is not None:
+        started()
+    t0 = time.perf_counter()
+    for i in range(steps):
+        env.step(actions[i])
+        if (i + 1) % 50 == 0:
+            env.reset()
+    elapsed = time.perf_counter() - t0
+    env.close()
+    return elapsed
+
+
+def vector_env_steps_per_second(envs: Any, steps: int) -> float:
+    """Env steps per second, summed over the envs, of ``steps`` random vector steps (4-d actions)."""
+    return steps * envs.num_envs / seconds_of_random_steps(envs, steps, (envs.num_envs, 4))
 
 
 def write_result(result: dict[str, Any], path: Path) -> None:

@@ -15,15 +15,13 @@ import os
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 from typing import Any
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-import numpy as np  # noqa: E402
 import torch  # noqa: E402
-from common import spread, write_result  # noqa: E402
+from common import spread, vector_env_steps_per_second, write_result  # noqa: E402
 
 from her_lab.env_pool import GoalEnvPool  # noqa: E402
 from her_lab.envs import make_env  # noqa: E402
@@ -45,18 +43,8 @@ def pool_at(revision: str) -> Any:
 
 
 def steps_per_second(pool_cls: Any, workers: int, envs_per_worker: int, vector_steps: int) -> float:
-    n = workers * envs_per_worker
-    envs = pool_cls([lambda: make_env(ENV_ID)] * n, workers)
-    actions = np.random.default_rng(0).uniform(-1, 1, (vector_steps, n, 4)).astype(np.float32)
-    envs.reset(seed=0)
-    t0 = time.perf_counter()
-    for i in range(vector_steps):
-        envs.step(actions[i])
-        if (i + 1) % 50 == 0:
-            envs.reset()
-    elapsed = time.perf_counter() - t0
-    envs.close()
-    return vector_steps * n / elapsed
+    envs = pool_cls([lambda: make_env(ENV_ID)] * (workers * envs_per_worker), workers)
+    return vector_env_steps_per_second(envs, vector_steps)
 
 
 def main(argv: list[str] | None = None) -> int:

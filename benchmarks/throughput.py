@@ -28,7 +28,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
-from common import spread, write_result  # noqa: E402
+from common import seconds_of_random_steps, spread, vector_env_steps_per_second, write_result  # noqa: E402
 
 from her_lab.config import her_preset  # noqa: E402
 from her_lab.envs import make_env, make_vector_env  # noqa: E402
@@ -61,35 +61,13 @@ def physics_floor_seconds_per_step(env_id: str, steps: int) -> tuple[float, floa
     env = make_env(env_id)
     timed = _TimedMujoco(env.unwrapped._mujoco)
     env.unwrapped._mujoco = timed  # gymnasium-robotics' MujocoRobotEnv steps through this attribute
-    rng = np.random.default_rng(0)
-    actions = rng.uniform(-1, 1, (steps, 4)).astype(np.float32)
-    env.reset(seed=0)
-    timed.seconds = 0.0
-    t0 = time.perf_counter()
-    for i in range(steps):
-        env.step(actions[i])
-        if (i + 1) % 50 == 0:
-            env.reset()
-    wall = time.perf_counter() - t0
-    env.close()
+    wall = seconds_of_random_steps(env, steps, (4,), started=lambda: setattr(timed, "seconds", 0.0))
     return timed.seconds / steps, wall / steps
 
 
 def env_steps_per_second(env_id: str, workers: int, envs_per_worker: int, steps: int) -> float:
     """Env steps per second (summed over envs) of ``steps`` vector steps, resetting every 50."""
-    n = workers * envs_per_worker
-    envs = make_vector_env(env_id, n, seed=0, workers=workers)
-    rng = np.random.default_rng(0)
-    envs.reset(seed=0)
-    actions = rng.uniform(-1, 1, (steps, n, 4)).astype(np.float32)
-    t0 = time.perf_counter()
-    for i in range(steps):
-        envs.step(actions[i])
-        if (i + 1) % 50 == 0:
-            envs.reset()
-    elapsed = time.perf_counter() - t0
-    envs.close()
-    return steps * n / elapsed
+    return vector_env_steps_per_second(make_vector_env(env_id, workers * envs_per_worker, seed=0, workers=workers), steps)
 
 
 def _whole_episodes(env_steps: int, num_envs: int) -> int:
@@ -127,27 +105,23 @@ def matmul_seconds_at_shapes(shapes: list[tuple[int, int, int, int]], threads: i
     """Time of those matmuls run alone, each shape timed in a tight loop (warm caches, no
     other work between them): the floor of an update at its own shapes."""
     torch.set_num_threads(threads)
-    total = 0.0
-    for m, k, n, count in shapes:
-        a, b = torch.randn(m, k), torch.randn(k, n)
-        for _ in range(3):
-            a @ b
-        t0 = time.perf_counter()
-        for _ in range(reps):
-            a @ b
-        total += count * (time.perf_counter() - t0) / reps
-    return total
+    return sum(count * _seconds_per_matmul(m, k, n, reps) for m, k, n, count in shapes)
 
 
 def matmul_flops_per_second(threads: int, n: int = 1024, reps: int = 100) -> float:
     torch.set_num_threads(threads)
-    a, b = torch.randn(n, n), torch.randn(n, n)
+    return 2.0 * n**3 / _seconds_per_matmul(n, n, n, reps)
+
+
+def _seconds_per_matmul(m: int, k: int, n: int, reps: int) -> float:
+    """Seconds of one (m, k) @ (k, n) product, the mean of ``reps`` after 3 warm-ups."""
+    a, b = torch.randn(m, k), torch.randn(k, n)
     for _ in range(3):
         a @ b
     t0 = time.perf_counter()
     for _ in range(reps):
         a @ b
-    return 2.0 * n**3 * reps / (time.perf_counter() - t0)
+    return (time.perf_counter() - t0) / reps
 
 
 def updates_per_second(preset: str, threads: int, n: int, bf16: bool = False) -> tuple[float, float, list]:

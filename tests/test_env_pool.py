@@ -102,24 +102,17 @@ class _Breaks(gym.Wrapper):
         return self.env.step(action)
 
 
-def test_an_error_inside_a_worker_is_raised_with_its_traceback():
-    pool = GoalEnvPool([_fetch, _fetch, lambda: _Breaks(_fetch()), _fetch], workers=2)
+@pytest.mark.parametrize("broken, where", [(2, "env worker 1"), (0, "in this process")])
+def test_an_error_in_an_env_is_raised_with_its_traceback_and_stops_the_workers(broken, where):
+    """Env 2 steps in the worker process, env 0 in this one (block 0): both are reported."""
+    fns = [_fetch] * 4
+    fns[broken] = lambda: _Breaks(_fetch())
+    pool = GoalEnvPool(fns, workers=2)
     pool.reset(seed=0)
     action = np.zeros((4, 4), dtype=np.float32)
     pool.step(action)
     pool.step(action)
-    with pytest.raises(EnvWorkerError, match="(?s)env worker 1.*the env broke on purpose"):
-        pool.step(action)
-    assert pool.closed and not any(p.is_alive() for p in pool._processes)
-
-
-def test_an_error_in_the_block_stepped_here_is_raised_and_stops_the_workers():
-    pool = GoalEnvPool([lambda: _Breaks(_fetch()), _fetch, _fetch, _fetch], workers=2)
-    pool.reset(seed=0)
-    action = np.zeros((4, 4), dtype=np.float32)
-    pool.step(action)
-    pool.step(action)
-    with pytest.raises(EnvWorkerError, match="(?s)in this process.*the env broke on purpose"):
+    with pytest.raises(EnvWorkerError, match=f"(?s){where}.*the env broke on purpose"):
         pool.step(action)
     assert pool.closed and not any(p.is_alive() for p in pool._processes)
 
