@@ -54,7 +54,7 @@ def build_parser() -> argparse.ArgumentParser:
     her.add_argument("--epochs", type=_positive, default=None)
     her.add_argument("--cycles", type=_positive, default=None, help="cycles per epoch")
     her.add_argument("--workers", type=_positive, default=None,
-                     help="parallel env processes; episodes per cycle scale with them (--set workers=W does not)")
+                     help="processes stepping envs, this one included; episodes per cycle scale with them (--set workers=W does not)")
     her.add_argument("--no-normalize", action="store_true", help="ablation: no observation/goal normalisation")
     her.add_argument("--no-target-clip", action="store_true", help="ablation: no critic target clipping")
     her.add_argument("--terminal-timeouts", action="store_true", help="ablation: treat time limits as terminal")
