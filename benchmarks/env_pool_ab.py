@@ -34,11 +34,12 @@ def pool_at(revision: str) -> Any:
     """``GoalEnvPool`` as her_lab/env_pool.py was at ``revision`` (a git commit)."""
     source = subprocess.run(["git", "show", f"{revision}:her_lab/env_pool.py"], cwd=ROOT, check=True,
                             capture_output=True, text=True).stdout
-    path = Path(tempfile.mkdtemp()) / "env_pool_before.py"
-    path.write_text(source)
-    spec = importlib.util.spec_from_file_location("env_pool_before", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    with tempfile.TemporaryDirectory() as folder:
+        path = Path(folder) / "env_pool_before.py"
+        path.write_text(source)
+        spec = importlib.util.spec_from_file_location("env_pool_before", path)
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
     return module.GoalEnvPool
 
 

@@ -1,12 +1,12 @@
 """Throughput against the machine's floors, measured in one run.
 
-1. Environment: Fetch env steps/s with one env in-process and with W workers holding 1,
-   2, 8 envs each (``GoalEnvPool``: this process steps one block, W - 1 worker processes
-   the others) (her_lab's vector envs, a fixed random policy), beside the
-   physics floor: the time spent inside ``mujoco.mj_step`` by an env taking the same
-   random steps and resets, per env step. (Physics cost depends on
-   the state: from the reset pose it is about twice the cost of the arm moving, and each
-   reset itself runs 10 steps' worth of physics, so the floor is timed on real steps.)
+1. Environment: Fetch env steps/s of her_lab's vector envs under a fixed random policy,
+   with one env in-process and with W workers holding 1, 2, 8 envs each (``GoalEnvPool``:
+   this process steps one block, W - 1 worker processes the others), beside the physics
+   floor: the time spent inside ``mujoco.mj_step`` by an env taking the same random steps
+   and resets, per env step. (Physics cost depends on the state: from the reset pose it is
+   about twice the cost of the arm moving, and each reset itself runs 10 steps' worth of
+   physics, so the floor is timed on real steps.)
 2. Updates: DDPG + HER updates/s at each preset's network and batch size, beside the FLOP
    floor: FLOPs per update / a matmul rate measured here, in the same run.
 

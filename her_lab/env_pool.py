@@ -61,6 +61,7 @@ def _step_block(envs: Sequence[gym.Env], first: int, arrays: dict[str, np.ndarra
 
 def _reset_block(envs: Sequence[gym.Env], first: int, arrays: dict[str, np.ndarray],
                  seeds: Sequence[int | None], options: dict[str, Any] | None) -> None:
+    """Reset envs first, first + 1, ... with their seeds; write their observations."""
     for j, env in enumerate(envs):
         obs, _ = env.reset(seed=seeds[j], options=options)
         _write_obs(arrays, first + j, obs)
@@ -120,14 +121,15 @@ class GoalEnvPool(gym.vector.VectorEnv):
         if workers < 1 or len(env_fns) % workers:
             raise ValueError(f"{len(env_fns)} envs cannot be split evenly over {workers} workers; "
                              "choose a number of envs that is a multiple of workers")
-        probe = env_fns[0]()  # read the spaces in this process (the workers build their own envs)
-        self.single_observation_space = probe.observation_space
-        self.single_action_space = probe.action_space
-        self.metadata = {**probe.metadata, "autoreset_mode": gym.vector.AutoresetMode.DISABLED}
-        self.spec, self.render_mode = probe.spec, None
-        probe.close()
+        first = env_fns[0]()  # env 0, stepped here: its spaces are the pool's (checked before any fork)
+        self._local_envs.append(first)
+        self.single_observation_space = first.observation_space
+        self.single_action_space = first.action_space
+        self.metadata = {**first.metadata, "autoreset_mode": gym.vector.AutoresetMode.DISABLED}
+        self.spec, self.render_mode = first.spec, None
         missing = set(GOAL_KEYS) - set(getattr(self.single_observation_space, "spaces", {}))
         if missing:
+            first.close()
             raise ValueError(f"GoalEnvPool is for goal envs; the observation has no {sorted(missing)}")
 
         self.num_envs = n = len(env_fns)
@@ -151,8 +153,8 @@ class GoalEnvPool(gym.vector.VectorEnv):
             child_end.close()
             self._pipes.append(parent_end)
             self._processes.append(process)
-        try:  # block 0's envs, while the workers build theirs
-            self._local_envs = [fn() for fn in env_fns[self._blocks[0]]]
+        try:  # the rest of block 0, while the workers build theirs
+            self._local_envs += [fn() for fn in env_fns[self._blocks[0]][1:]]
         except BaseException:
             self.close()
             raise
@@ -170,7 +172,7 @@ class GoalEnvPool(gym.vector.VectorEnv):
                 raise ValueError(f"reset got {len(seeds)} seeds for {self.num_envs} envs")
         for pipe, block in zip(self._pipes, self._blocks[1:], strict=True):
             self._send(pipe, ("reset", (seeds[block], options)))
-        self._run_here(_reset_block, self._local_envs, 0, self._arrays, seeds[self._blocks[0]], options)
+        self._run_here(_reset_block, seeds[self._blocks[0]], options)
         return self._observation(), {}
 
     def step(self, actions: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray, np.ndarray,
@@ -179,7 +181,7 @@ class GoalEnvPool(gym.vector.VectorEnv):
         self._arrays["action"][:] = actions
         for pipe in self._pipes:
             self._send(pipe, ("step", None))
-        self._run_here(_step_block, self._local_envs, 0, self._arrays)
+        self._run_here(_step_block)
         a = self._arrays
         info = {"is_success": a["is_success"].copy(), "_is_success": np.ones(self.num_envs, dtype=bool)}
         return self._observation(), a["reward"].copy(), a["terminated"].copy(), a["truncated"].copy(), info
@@ -223,9 +225,10 @@ class GoalEnvPool(gym.vector.VectorEnv):
         self._waiting = True
 
     def _run_here(self, block_fn: Callable[..., None], *args: Any) -> None:
-        """Step or reset block 0 in this process, then wait for the workers' blocks."""
+        """Step or reset block 0 in this process (``block_fn(envs, 0, arrays, *args)``),
+        then wait for the workers' blocks."""
         try:
-            block_fn(*args)
+            block_fn(self._local_envs, 0, self._arrays, *args)
         except Exception:
             message = f"an env raised in this process (block 0):\n{traceback.format_exc()}"
             try:

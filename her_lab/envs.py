@@ -223,7 +223,7 @@ def make_vector_env(
         def thunk() -> gym.Env:
             import torch
 
-            if os.getpid() != parent_pid:  # a worker process (the pool builds its spaces probe and block 0 here)
+            if os.getpid() != parent_pid:  # a worker process (the pool builds block 0 here)
                 signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl+C is the parent's to handle
                 torch.set_num_threads(1)  # one core per worker; the learner's threads stay as they are
             env = make_env(env_id)

@@ -7,6 +7,7 @@ step 30, in headless chromium (software WebGL) and saves a 1400 x 850 screenshot
 """
 
 import os
+import sys
 import time
 from pathlib import Path
 
@@ -24,6 +25,9 @@ CHECKPOINT = HERE.parent / "checkpoints" / "FetchPickAndPlace-v4.pt"
 CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--use-gl=swiftshader", "--enable-unsafe-swiftshader",
                  "--disable-background-networking", "--no-first-run"]
 
+CHROMIUM = Path("/usr/bin/chromium")
+if not CHROMIUM.exists():
+    sys.exit(f"{CHROMIUM} is missing: apt-get install -y chromium (see environment.md)")
 recording = record_episodes(CHECKPOINT, episodes=3, seed=0)
 agent = load_goal_agent(runs.load_checkpoint(CHECKPOINT, "FetchPickAndPlace-v4"))
 viewer = ReplayViewer(recording, agent=agent, port=0).start()
@@ -31,7 +35,7 @@ viewer.set_episode(0)
 viewer.set_step(30)
 try:
     with sync_playwright() as pw:
-        browser = pw.chromium.launch(executable_path="/usr/bin/chromium", headless=True, args=CHROMIUM_ARGS)
+        browser = pw.chromium.launch(executable_path=str(CHROMIUM), headless=True, args=CHROMIUM_ARGS)
         page = browser.new_page(viewport={"width": 1400, "height": 850})
         page.goto(viewer.url)
         page.wait_for_selector("canvas", timeout=60_000)
