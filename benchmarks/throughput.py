@@ -6,9 +6,14 @@
    floor: the time spent inside ``mujoco.mj_step`` by an env taking the same random steps
    and resets, per env step. (Physics cost depends on the state: from the reset pose it is
    about twice the cost of the arm moving, and each reset itself runs 10 steps' worth of
-   physics, so the floor is timed on real steps.)
+   physics, so the floor is timed on real steps.) Beside each W-worker layout, the same
+   envs in W processes that share nothing and each step their own in-process envs, started
+   together: what a pool would reach if coordinating its workers cost nothing.
 2. Updates: DDPG + HER updates/s at each preset's network and batch size, beside the FLOP
-   floor: FLOPs per update / a matmul rate measured here, in the same run.
+   floor: FLOPs per update / a matmul rate measured here, in the same run. Beside it, two
+   parts of an update's time, measured alone: its matmuls at their own shapes, and the
+   cost that does not grow with the batch (an update of 8 rows: Python, autograd's
+   bookkeeping, Adam over every weight, one dispatch per op).
 
     python benchmarks/throughput.py --out benchmarks/results/throughput.json
 
@@ -18,6 +23,7 @@ Medians over --repeats runs, with min-max. The machine is noisy: compare ratios.
 from __future__ import annotations
 
 import argparse
+import multiprocessing as mp
 import os
 import sys
 import time
@@ -36,6 +42,12 @@ from her_lab.her import HERBatch  # noqa: E402
 from her_lab.train_her import agent_for_env  # noqa: E402
 
 ENV_ID = "FetchPush-v4"
+UPDATE_CASES = (  # (name, env id, preset, bf16): the presets' network and batch sizes
+    ("baselines", ENV_ID, "baselines", False),  # batch 256
+    ("fast", ENV_ID, "fast", False),  # batch 512
+    ("fast-bf16", ENV_ID, "fast", True),
+    ("fast-pickandplace", "FetchPickAndPlace-v4", "fast", False),  # batch 2048
+)
 
 
 class _TimedMujoco:
@@ -68,6 +80,32 @@ def physics_floor_seconds_per_step(env_id: str, steps: int) -> tuple[float, floa
 def env_steps_per_second(env_id: str, workers: int, envs_per_worker: int, steps: int) -> float:
     """Env steps per second (summed over envs) of ``steps`` vector steps, resetting every 50."""
     return vector_env_steps_per_second(make_vector_env(env_id, workers * envs_per_worker, seed=0, workers=workers), steps)
+
+
+def _independent_share(env_id: str, rank: int, envs: int, steps: int, start: Any, rates: Any) -> None:
+    """One process of ``independent_env_steps_per_second``: build its envs, wait for the
+    others, then time ``steps`` vector steps."""
+    torch.set_num_threads(1)
+    vec = make_vector_env(env_id, envs, seed=rank * envs, workers=1)
+    start.wait()
+    rates.put(vector_env_steps_per_second(vec, steps))
+
+
+def independent_env_steps_per_second(env_id: str, workers: int, envs_per_worker: int, steps: int) -> float:
+    """Env steps per second summed over ``workers`` processes that share nothing, each
+    taking ``steps`` vector steps of its own ``envs_per_worker`` envs, started together:
+    the no-coordination bound for a pool of that layout (no commands, no shared memory,
+    no waiting on the slowest block)."""
+    ctx = mp.get_context("fork")
+    start, rates = ctx.Barrier(workers), ctx.Queue()
+    procs = [ctx.Process(target=_independent_share, args=(env_id, rank, envs_per_worker, steps, start, rates))
+             for rank in range(workers)]
+    for proc in procs:
+        proc.start()
+    total = sum(rates.get(timeout=600) for _ in procs)
+    for proc in procs:
+        proc.join()
+    return total
 
 
 def _whole_episodes(env_steps: int, num_envs: int) -> int:
@@ -124,11 +162,15 @@ def _seconds_per_matmul(m: int, k: int, n: int, reps: int) -> float:
     return (time.perf_counter() - t0) / reps
 
 
-def updates_per_second(preset: str, threads: int, n: int, bf16: bool = False) -> tuple[float, float, list]:
-    """(updates/s, FLOPs per update, the update's matmul shapes) on a random batch."""
-    cfg = her_preset(ENV_ID, preset).replace(bf16_matmuls=bf16)
+def updates_per_second(env_id: str, preset: str, threads: int, n: int, bf16: bool = False,
+                       batch_size: int | None = None) -> tuple[float, float, list]:
+    """(updates/s, FLOPs per update, the update's matmul shapes) of ``env_id``'s preset on a
+    random batch (of the preset's size unless ``batch_size`` is given)."""
+    cfg = her_preset(env_id, preset).replace(bf16_matmuls=bf16)
+    if batch_size is not None:
+        cfg = cfg.replace(batch_size=batch_size)
     torch.set_num_threads(threads)
-    agent, dims = agent_for_env(cfg, ENV_ID)
+    agent, dims = agent_for_env(cfg, env_id)
     rng = np.random.default_rng(0)
     b = cfg.batch_size
     batch = HERBatch(obs=rng.standard_normal((b, dims["obs_dim"])).astype(np.float32),
@@ -166,19 +208,26 @@ def main(argv: list[str] | None = None) -> int:
     layouts = [(1, 1)] + [(args.workers, m) for m in args.envs_per_worker]  # (workers, envs per worker)
     env = {f"{w}x{m}": spread([env_steps_per_second(ENV_ID, w, m, _whole_episodes(args.env_steps, w * m)) for _ in r])
            for w, m in layouts}
+    independent = {f"{w}x{m}": spread([independent_env_steps_per_second(ENV_ID, w, m, _whole_episodes(args.env_steps, w * m))
+                                       for _ in r])
+                   for w, m in layouts if w > 1}
     matmul = spread([matmul_flops_per_second(args.threads) for _ in r])
     updates = {}
-    for name, preset, bf16 in (("baselines", "baselines", False), ("fast", "fast", False),
-                               ("fast-bf16", "fast", True)):
-        runs = [updates_per_second(preset, args.threads, args.updates, bf16) for _ in r]
+    for name, env_id, preset, bf16 in UPDATE_CASES:
+        runs = [updates_per_second(env_id, preset, args.threads, args.updates, bf16) for _ in r]
         ups, flops = spread([x[0] for x in runs]), runs[0][1]
         floor_ups = matmul["median"] / flops  # (the float32 floor, for bf16 too)
         at_shapes = spread([matmul_seconds_at_shapes(runs[0][2], args.threads) for _ in r])
-        updates[name] = {"batch_size": her_preset(ENV_ID, preset).batch_size, "updates_per_s": ups,
+        fixed = spread([1e3 / updates_per_second(env_id, preset, args.threads, args.updates, bf16, batch_size=8)[0]
+                        for _ in r])
+        updates[name] = {"env_id": env_id, "batch_size": her_preset(env_id, preset).batch_size, "updates_per_s": ups,
                          "gflop_per_update": flops / 1e9, "flop_floor_updates_per_s": floor_ups,
                          "ratio_to_floor": floor_ups / ups["median"],
                          "float32_matmuls_alone_ms": {k: v * 1e3 for k, v in at_shapes.items()},
-                         "ratio_to_matmuls_alone": 1.0 / (ups["median"] * at_shapes["median"])}
+                         "ratio_to_matmuls_alone": 1.0 / (ups["median"] * at_shapes["median"]),
+                         "batch_8_update_ms": fixed,
+                         # an update made of nothing but its matmuls and its fixed cost, against the floor
+                         "fixed_plus_matmuls_ratio_to_floor": floor_ups * (at_shapes["median"] + fixed["median"] / 1e3)}
     physics_sps = 1.0 / floor["median"]
     result = {
         "env_id": ENV_ID, "cpu_count": os.cpu_count(), "threads": args.threads,
@@ -188,6 +237,10 @@ def main(argv: list[str] | None = None) -> int:
         "env_steps_per_s": env,
         "env_ratio_to_floor": {key: physics_sps * min(w, os.cpu_count() or 1) / env[key]["median"]
                                for key, (w, _) in zip(env, layouts, strict=True)},
+        "independent_processes_env_steps_per_s": independent,
+        "independent_processes_ratio_to_floor": {
+            key: physics_sps * min(int(key.split("x")[0]), os.cpu_count() or 1) / v["median"]
+            for key, v in independent.items()},
         "matmul_gflop_per_s": {k: v / 1e9 if k != "n" else v for k, v in matmul.items()},
         "updates": updates,
     }

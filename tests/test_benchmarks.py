@@ -22,9 +22,12 @@ def test_throughput_smoke(tmp_path):
     assert data["physics_floor_steps_per_s_per_core"] > 0
     assert set(data["env_steps_per_s"]) == {"1x1", "2x1", "2x2", "2x8"}
     assert all(ratio > 0 for ratio in data["env_ratio_to_floor"].values())
-    assert set(data["updates"]) == {"baselines", "fast", "fast-bf16"}
+    assert set(data["independent_processes_env_steps_per_s"]) == {"2x1", "2x2", "2x8"}
+    assert all(ratio > 0 for ratio in data["independent_processes_ratio_to_floor"].values())
+    assert set(data["updates"]) == {"baselines", "fast", "fast-bf16", "fast-pickandplace"}
     assert all(v["updates_per_s"]["median"] > 0 for v in data["updates"].values())
     assert all(v["float32_matmuls_alone_ms"]["median"] > 0 for v in data["updates"].values())
+    assert all(v["batch_8_update_ms"]["median"] > 0 for v in data["updates"].values())
 
 
 def test_the_matmul_shapes_add_up_to_the_flop_count():
