@@ -21,6 +21,7 @@ holds one flag per env. It is made for goal envs, whose observation is the dict 
 from __future__ import annotations
 
 import multiprocessing as mp
+import time
 import traceback
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -29,6 +30,9 @@ import gymnasium as gym
 import numpy as np
 
 GOAL_KEYS = ("observation", "achieved_goal", "desired_goal")
+
+SPIN_SECONDS = 0.002
+"""How long a process polls its pipe before it blocks on it (``_receive``)."""
 
 
 class EnvWorkerError(RuntimeError):
@@ -67,6 +71,21 @@ def _reset_block(envs: Sequence[gym.Env], first: int, arrays: dict[str, np.ndarr
         _write_obs(arrays, first + j, obs)
 
 
+def _receive(pipe: Any) -> Any:
+    """``pipe.recv()``, after polling the pipe for up to ``SPIN_SECONDS``.
+
+    A process that blocks on a pipe gives up its core, and on these VMs it took 0.3-1 ms
+    to run again once the message came: with 8 envs per worker the parent waited ~1.2 ms
+    per step for a worker whose envs stepped no slower than its own. The replies and the
+    next step's command come within a millisecond or two, so both sides poll that long,
+    then block (between cycles, while the learner updates, a worker sleeps).
+    """
+    deadline = time.perf_counter() + SPIN_SECONDS
+    while not pipe.poll() and time.perf_counter() < deadline:
+        pass
+    return pipe.recv()
+
+
 def _write_obs(arrays: dict[str, np.ndarray], i: int, obs: dict[str, np.ndarray]) -> None:
     for key in GOAL_KEYS:
         arrays[key][i] = obs[key]
@@ -82,7 +101,7 @@ def _worker(pipe: Any, parent_end: Any, env_fns: Sequence[Callable[[], gym.Env]]
         envs = [fn() for fn in env_fns]
         pipe.send(("ok", None))
         while True:
-            command, payload = pipe.recv()
+            command, payload = _receive(pipe)
             if command == "step":
                 _step_block(envs, first, arrays)
             elif command == "reset":
@@ -243,7 +262,7 @@ class GoalEnvPool(gym.vector.VectorEnv):
         errors = []
         for w, pipe in enumerate(self._pipes, start=1):
             try:
-                status, payload = pipe.recv()
+                status, payload = _receive(pipe)
             except (EOFError, OSError) as err:
                 raise EnvWorkerError(self._died()) from err
             if status == "error":

@@ -1,12 +1,15 @@
 """GoalEnvPool: several goal envs per worker process, stepping exactly like gymnasium's."""
 
+import multiprocessing as mp
 import os
 import signal
+import threading
 
 import gymnasium as gym
 import numpy as np
 import pytest
 
+from her_lab import env_pool
 from her_lab.env_pool import GOAL_KEYS, EnvWorkerError, GoalEnvPool
 from her_lab.envs import make_env, make_vector_env
 
@@ -138,3 +141,17 @@ def test_an_env_that_cannot_be_built_in_a_worker_is_reported():
 
     with pytest.raises(EnvWorkerError, match="(?s)env worker 1.*no env in a worker on purpose"):
         GoalEnvPool([builds_only_here] * 2, workers=2)
+
+
+def test_receive_gets_messages_sent_while_it_polls_and_after_it_blocks():
+    """``_receive`` polls for SPIN_SECONDS, then blocks: no message is lost or reordered."""
+    here, there = mp.Pipe()
+    there.send(("waiting already", 1))
+    assert env_pool._receive(here) == ("waiting already", 1)
+    late = threading.Timer(10 * env_pool.SPIN_SECONDS, there.send, args=(("after the spin", 2),))
+    late.start()  # arrives once _receive has stopped polling and blocks in recv
+    assert env_pool._receive(here) == ("after the spin", 2)
+    late.join()
+    for i in range(3):
+        there.send(i)
+    assert [env_pool._receive(here) for _ in range(3)] == [0, 1, 2]
