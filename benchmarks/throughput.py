@@ -162,14 +162,13 @@ def _seconds_per_matmul(m: int, k: int, n: int, reps: int) -> float:
     return (time.perf_counter() - t0) / reps
 
 
-def updates_per_second(env_id: str, preset: str, threads: int, n: int, bf16: bool = False,
-                       batch_size: int | None = None) -> tuple[float, float, list]:
-    """(updates/s, FLOPs per update, the update's matmul shapes) of ``env_id``'s preset on a
-    random batch (of the preset's size unless ``batch_size`` is given)."""
+def agent_and_batch(env_id: str, preset: str, bf16: bool = False,
+                    batch_size: int | None = None) -> tuple[Any, HERBatch, Any, dict[str, int]]:
+    """(agent, a random HER batch, config, dims) of ``env_id``'s preset, the batch of the
+    preset's size unless ``batch_size`` is given."""
     cfg = her_preset(env_id, preset).replace(bf16_matmuls=bf16)
     if batch_size is not None:
         cfg = cfg.replace(batch_size=batch_size)
-    torch.set_num_threads(threads)
     agent, dims = agent_for_env(cfg, env_id)
     rng = np.random.default_rng(0)
     b = cfg.batch_size
@@ -180,13 +179,22 @@ def updates_per_second(env_id: str, preset: str, threads: int, n: int, bf16: boo
                      next_ag=rng.standard_normal((b, 3)).astype(np.float32), reward=-np.ones(b, np.float32),
                      episode=np.zeros(b, int), t=np.zeros(b, int), relabelled=np.zeros(b, bool),
                      goal_episode=np.zeros(b, int), goal_step=np.zeros(b, int))
+    return agent, batch, cfg, dims
+
+
+def updates_per_second(env_id: str, preset: str, threads: int, n: int, bf16: bool = False,
+                       batch_size: int | None = None) -> tuple[float, float, list]:
+    """(updates/s, FLOPs per update, the update's matmul shapes) of ``env_id``'s preset on a
+    random batch (of the preset's size unless ``batch_size`` is given)."""
+    torch.set_num_threads(threads)
+    agent, batch, cfg, dims = agent_and_batch(env_id, preset, bf16, batch_size)
     for _ in range(5):
         agent.learn(batch)
     t0 = time.perf_counter()
     for _ in range(n):
         agent.learn(batch)
     elapsed = time.perf_counter() - t0
-    net_dims = (dims["obs_dim"] + 3, dims["act_dim"], cfg.hidden_sizes, b)
+    net_dims = (dims["obs_dim"] + 3, dims["act_dim"], cfg.hidden_sizes, cfg.batch_size)
     return n / elapsed, mlp_update_flops(*net_dims), update_matmul_shapes(*net_dims)
 
 

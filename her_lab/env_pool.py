@@ -74,11 +74,11 @@ def _reset_block(envs: Sequence[gym.Env], first: int, arrays: dict[str, np.ndarr
 def _receive(pipe: Any) -> Any:
     """``pipe.recv()``, after polling the pipe for up to ``SPIN_SECONDS``.
 
-    A process that blocks on a pipe gives up its core, and on these VMs it took 0.3-1 ms
-    to run again once the message came: with 8 envs per worker the parent waited ~1.2 ms
-    per step for a worker whose envs stepped no slower than its own. The replies and the
-    next step's command come within a millisecond or two, so both sides poll that long,
-    then block (between cycles, while the learner updates, a worker sleeps).
+    A process that blocks on a pipe gives up its core, and on these VMs it can take up to
+    a millisecond to run again once its message has come, on every step, on both sides
+    (``benchmarks/where_time_goes.py`` times the parent's wait). Replies and the next
+    step's command usually come within a millisecond or two, so both sides poll that
+    long, then block: between cycles, while the learner updates, a worker sleeps.
     """
     deadline = time.perf_counter() + SPIN_SECONDS
     while not pipe.poll() and time.perf_counter() < deadline:

@@ -30,6 +30,20 @@ def test_throughput_smoke(tmp_path):
     assert all(v["batch_8_update_ms"]["median"] > 0 for v in data["updates"].values())
 
 
+def test_where_time_goes_smoke(tmp_path):
+    out = tmp_path / "w.json"
+    proc = run("benchmarks/where_time_goes.py", "--repeats", "1", "--vector-steps", "50", "--envs-per-worker", "1",
+               "--updates", "2", "--compile", "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    data = json.loads(out.read_text())
+    split = data["pool_ms_per_vector_step"]["2x1"]
+    assert set(split) == {"polling", "blocking"}
+    assert all(v["step_ms"]["median"] >= v["own_block_ms"]["median"] > 0 for v in split.values())
+    assert 0 < data["update_profile"]["fast"]["matmul_share"] < 1
+    assert set(data["adam_step_us"]) == {"fused", "foreach", "single_tensor"}
+    assert data["torch_compile"]["compiled_ms"]["median"] > 0
+
+
 def test_the_matmul_shapes_add_up_to_the_flop_count():
     sys.path.insert(0, str(ROOT / "benchmarks"))
     try:
