@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import shlex
 import sys
 from collections.abc import Sequence
@@ -30,6 +31,13 @@ def _nonnegative(text: str) -> int:
     return value
 
 
+def _port(text: str) -> int:
+    value = int(text)
+    if not 1 <= value <= 65535:
+        raise argparse.ArgumentTypeError(f"must be a port number in 1-65535, got {value}")
+    return value
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="her-lab", description="DDPG + Hindsight Experience Replay, to learn and to debug.")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -44,7 +52,7 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--device", default="auto", choices=("auto", "cpu", "cuda"))
     train.add_argument("--no-progress", action="store_true", help="no progress bar")
     train.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
-                       help="override any config field, e.g. --set polyak=0.8 (repeatable)")
+                       help="override any config field, e.g. --set batch_size=512 (repeatable)")
     ddpg = train.add_argument_group("DDPG only")
     ddpg.add_argument("--steps", type=_positive, default=None, help="environment steps to train for")
     ddpg.add_argument("--noise", choices=("ou", "gaussian"), default=None)
@@ -77,7 +85,7 @@ def build_parser() -> argparse.ArgumentParser:
     view.add_argument("source", help="a checkpoint (episodes are recorded first) or a recording .npz")
     view.add_argument("--episodes", type=_positive, default=5, help="episodes to record from a checkpoint")
     view.add_argument("--seed", type=int, default=0)
-    view.add_argument("--port", type=int, default=8080, help="the next free port is taken if busy")
+    view.add_argument("--port", type=_port, default=8080, help="the next free port is taken if busy")
     view.add_argument("--host", default="127.0.0.1")
     view.add_argument("--export-html", type=Path, default=None, help="write a self-contained HTML replay and exit")
     view.add_argument("--export-video", type=Path, default=None, help="write a .gif/.mp4 of camera frames and exit")
@@ -175,8 +183,9 @@ def cmd_train(args: argparse.Namespace) -> int:
             cfg = saved.replace(epochs=args.epochs or saved.epochs)
         result = train_her(args.env_id, cfg, args.seed, run_dir, resume, not args.no_progress, device, command)
         last = result.metrics[-1] if result.metrics else {}
-        print(f"done: epoch {last.get('epoch')}, test success {last.get('test_success')}, "
-              f"{last.get('env_steps')} env steps, {last.get('wall_time')} s; run dir {run_dir}")
+        if last:
+            print(f"done: epoch {last['epoch']}, test success {last['test_success']:.2f}, "
+                  f"{last['env_steps']:,} env steps, {last['wall_time']:.0f} s; run dir {run_dir}")
         return 0
     from her_lab.train_ddpg import ddpg_config_from_args, train_ddpg
 
@@ -200,7 +209,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
         print(json.dumps(result))
     else:
         for key, value in result.items():
-            print(f"{key:>14}: {value}")
+            print(f"{key:>14}: {value:.3f}" if isinstance(value, float) else f"{key:>14}: {value}")
     return 0
 
 
@@ -221,14 +230,33 @@ def _recording_and_agent(source: str, episodes: int, seed: int):
     return record_episodes(agent, ckpt["env_id"], episodes, seed), agent
 
 
+def _check_out_file(path: Path) -> None:
+    """Fail before the work, not after it, where ``path`` cannot be written (writes nothing)."""
+    if path.is_dir():
+        raise UsageError(f"--out {path} is a directory; give a file name such as {path / 'episodes.npz'}")
+    existing = next(p for p in (path.parent, *path.parent.parents) if p.exists())  # (the root exists)
+    if not existing.is_dir():
+        raise UsageError(f"--out {path}: {existing} is a file, not a folder; choose another path")
+    if not os.access(existing, os.W_OK):
+        raise UsageError(f"--out {path}: {existing} is not writable; choose another path")
+
+
 def cmd_record(args: argparse.Namespace) -> int:
     from her_lab.record import record_episodes
 
+    _check_out_file(args.out)
     if args.policy in ("random", "zero"):
         if args.env_id is None:
             raise UsageError(f"--env is needed with the {args.policy!r} policy")
         rec = record_episodes(args.policy, args.env_id, args.episodes, args.seed)
     else:
+        if args.env_id is not None:
+            from her_lab.runs import load_checkpoint
+
+            trained_on = load_checkpoint(Path(args.policy))["env_id"]
+            if args.env_id != trained_on:
+                raise UsageError(f"--env {args.env_id}: this checkpoint is a {trained_on} agent; --env is for "
+                                 "the random and zero policies (leave it out)")
         rec, _ = _recording_and_agent(args.policy, args.episodes, args.seed)
     out = rec.save(args.out)
     print(f"recorded {rec.n_episodes} episodes of {rec.env_id} (success {rec.final_success.mean():.2f}) to {out}")
@@ -240,6 +268,8 @@ def cmd_view(args: argparse.Namespace) -> int:
     from her_lab.viewer import ReplayViewer, export_html, export_video
 
     if args.export_html or args.export_video:
+        if not 0 <= args.episode < rec.n_episodes:
+            raise UsageError(f"--episode {args.episode}: the recording has episodes 0-{rec.n_episodes - 1}")
         if args.export_html:
             print(f"wrote {export_html(rec, args.export_html, episode=args.episode)}")
         if args.export_video:

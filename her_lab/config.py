@@ -15,6 +15,20 @@ from typing import Any
 from her_lab.noise import NoiseKind
 
 
+def _check_ranges(cfg: Any, rules: dict[str, tuple[float, float, str]]) -> None:
+    """Raise ValueError naming the first field outside its range: {field: (low, high, how)},
+    ``how`` one of "[]", "[)", "(]", "()" for the ends that are allowed."""
+    for name, (low, high, how) in rules.items():
+        value = getattr(cfg, name)
+        above = value >= low if how[0] == "[" else value > low
+        below = value <= high if how[1] == "]" else value < high
+        if not (above and below):
+            raise ValueError(f"{name} must be in {how[0]}{low:g}, {high:g}{how[1]}, got {value}")
+
+
+_POSITIVE = (1, float("inf"), "[)")
+
+
 @dataclass(frozen=True)
 class DDPGConfig:
     """DDPG (report Figure 1.1) on a plain gymnasium env such as Pendulum-v1."""
@@ -59,6 +73,15 @@ class DDPGConfig:
     """Deterministic episodes per evaluation."""
     torch_threads: int = 1
     """torch.set_num_threads for the learner (small nets gain nothing from a second thread)."""
+
+    def __post_init__(self) -> None:
+        if len(self.hidden_sizes) != 2 or min(self.hidden_sizes) < 1:
+            raise ValueError(f"hidden_sizes must be two positive widths (the DDPG paper's networks), "
+                             f"e.g. 400,300; got {self.hidden_sizes}")
+        _check_ranges(self, {"gamma": (0, 1, "[)"), "tau": (0, 1, "(]"), "batch_size": _POSITIVE,
+                             "buffer_size": _POSITIVE, "total_steps": _POSITIVE, "eval_every": _POSITIVE,
+                             "eval_episodes": _POSITIVE, "torch_threads": _POSITIVE,
+                             "learning_starts": (0, float("inf"), "[)"), "updates_per_step": _POSITIVE})
 
     def replace(self, **changes: Any) -> "DDPGConfig":
         return dataclasses.replace(self, **changes)
@@ -143,6 +166,14 @@ class HERConfig:
         from her_lab.her import GoalStrategy
 
         GoalStrategy.parse(self.strategy)  # raises a clear error for an unknown name
+        if not self.hidden_sizes or min(self.hidden_sizes) < 1:
+            raise ValueError(f"hidden_sizes must be one or more positive widths, e.g. 256,256,256; got {self.hidden_sizes}")
+        _check_ranges(self, {"gamma": (0, 1, "[)"), "polyak": (0, 1, "[]"), "k": (0, float("inf"), "[)"),
+                             "batch_size": _POSITIVE, "buffer_size": _POSITIVE, "epochs": _POSITIVE,
+                             "cycles": _POSITIVE, "episodes_per_cycle": _POSITIVE, "n_batches": _POSITIVE,
+                             "workers": _POSITIVE, "test_episodes": _POSITIVE, "torch_threads": _POSITIVE,
+                             "random_eps": (0, 1, "[]"), "grasped_start_prob": (0, 1, "[]"),
+                             "target_update_every": (0, float("inf"), "[)")})
         if self.episodes_per_cycle % self.workers:
             raise ValueError(
                 f"episodes_per_cycle ({self.episodes_per_cycle}) must be a multiple of "

@@ -84,6 +84,12 @@ def check_mujoco_version(version: str | None = None) -> None:
 
 def _register_robotics() -> None:
     check_mujoco_version()
+    try:  # gymnasium-robotics prints a notice about its Adroit envs on import: not ones her_lab uses
+        import farama_notifications
+
+        farama_notifications.notifications.pop("gymnasium_robotics", None)
+    except ImportError:
+        pass
     try:
         import gymnasium_robotics
     except ImportError as err:

@@ -144,6 +144,7 @@ class Recording:
         """Write the recording to ONE .npz file (atomically); returns the path."""
         self.check()
         path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
         arrays = {name: getattr(self, name) for name in _STATE_ARRAYS + _STEP_ARRAYS}
         meta = np.array(json.dumps(self.metadata()))
         tmp = path.with_name(path.name + ".tmp")
@@ -159,11 +160,13 @@ class Recording:
         """Read a file written by ``save``; RecordingError says what is wrong otherwise."""
         path = Path(path)
         if not path.is_file():
-            raise RecordingError(f"recording {path} does not exist; make one with her_lab.record.record_episodes")
+            raise RecordingError(f"recording {path} does not exist; make one with `her-lab record` "
+                                 "(or her_lab.record.record_episodes)")
         try:
             npz = np.load(path, allow_pickle=False)
-        except (OSError, EOFError, ValueError) as err:
-            raise RecordingError(f"{path} is not an .npz recording ({type(err).__name__}: {err})") from err
+        except (OSError, EOFError, ValueError) as err:  # (numpy's text for junk suggests allow_pickle: not for us)
+            raise RecordingError(f"{path} is not an .npz recording ({type(err).__name__}); "
+                                 "make one with `her-lab record`") from err
         if not isinstance(npz, np.lib.npyio.NpzFile):
             raise RecordingError(f"{path} holds a single .npy array, not an .npz recording")
         try:
@@ -282,16 +285,20 @@ def record_episodes(policy: "str | Path | GoalAgentLike" = "random", env_id: str
     ``policy``: ``"random"`` (uniform actions), ``"zero"``, a checkpoint path (its env
     id is used when ``env_id`` is None) or a GoalAgent. Returns a Recording.
     """
-    from her_lab.envs import make_env
+    from her_lab.envs import check_env_id, is_goal_env_id, make_env
 
     if episodes <= 0:
         raise ValueError(f"episodes must be positive, got {episodes}")
     src = resolve_policy(policy, None, seed) if not _is_fixed(policy) else None
     env_id = env_id or (src.env_id if src else None)
     if env_id is None:
-        raise ValueError("env_id is needed for a 'random' or 'zero' policy or a bare agent")
+        raise RecordingError("env_id is needed for a 'random' or 'zero' policy or a bare agent")
+    check_env_id(env_id)
+    if not is_goal_env_id(env_id):
+        raise RecordingError(f"{env_id} is not a goal env: recordings replay Fetch episodes "
+                             "(FetchReach-v4, FetchPush-v4, FetchPickAndPlace-v4)")
     if src is not None and src.env_id is not None and src.env_id != env_id:
-        raise ValueError(f"the checkpoint was trained on {src.env_id}, not {env_id}")
+        raise RecordingError(f"the checkpoint was trained on {src.env_id}, not {env_id}; leave out the env id")
     env = make_env(env_id)
     try:
         src = src or resolve_policy(policy, env.action_space, seed)

@@ -12,10 +12,8 @@ import csv
 import errno
 import json
 import os
-import pickle
 import signal
 import sys
-import zipfile
 from collections.abc import Iterator
 from pathlib import Path
 from typing import IO, Any
@@ -107,6 +105,8 @@ def prepare_run_dir(run_dir: Path, resume: bool, force: bool = False) -> bool:
     stopped before its first checkpoint (only run files, no checkpoint.pt) starts it afresh.
     """
     run_dir = Path(run_dir)
+    if run_dir.exists() and not run_dir.is_dir():
+        raise RunDirError(f"{run_dir} is a file, not a directory; choose another --run-dir")
     if resume:
         if (run_dir / CHECKPOINT).exists():
             _remove_partial_writes(run_dir)
@@ -121,7 +121,10 @@ def prepare_run_dir(run_dir: Path, resume: bool, force: bool = False) -> bool:
             f"run directory {run_dir} is not empty; pass --resume to continue it, "
             "--force to overwrite it, or choose another --run-dir"
         )
-    run_dir.mkdir(parents=True, exist_ok=True)
+    try:
+        run_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise RunDirError(f"cannot create run directory {run_dir} ({err.strerror}); choose another --run-dir") from None
     for name in RUN_FILES:
         (run_dir / name).unlink(missing_ok=True)
     for stale in run_dir.glob(RESUME_STATES):
@@ -225,7 +228,7 @@ def load_checkpoint(path: Path, env_id: str | None = None) -> dict[str, Any]:
         raise CheckpointError(f"checkpoint {path} does not exist; train one with `her-lab train`")
     try:
         ckpt = torch.load(path, map_location="cpu", weights_only=True)
-    except (RuntimeError, EOFError, pickle.UnpicklingError, zipfile.BadZipFile, OSError, ValueError) as err:
+    except Exception as err:  # noqa: BLE001 - bytes that are no pickle fail in any of a dozen ways (KeyError, IndexError, ...)
         raise CheckpointError(
             f"checkpoint {path} is corrupt or truncated ({type(err).__name__}); "
             "use an earlier copy or train again"

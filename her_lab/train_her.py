@@ -138,7 +138,7 @@ def train_her(
                 if cycle % 5 == 4 or cycle == cfg.cycles - 1:
                     last = metrics[-1]["test_success"] if metrics else float("nan")
                     bar.set_postfix(test_success=f"{last:.2f}", train_success=f"{np.mean(train_success):.2f}",
-                                    q=f"{losses[-1]['mean_q']:.1f}", steps=env_steps)
+                                    q=f"{losses[-1]['mean_q']:.1f}", steps=f"{env_steps:,}")
             # Deterministic test episodes after every epoch.
             with one_torch_thread():
                 test = evaluate_goal_policy(test_envs, deterministic, T, cfg.test_episodes,
@@ -146,7 +146,7 @@ def train_her(
             row = _epoch_row(epoch + 1, env_steps, buffer, agent, time.perf_counter() - t0, train_success, test, losses)
             metrics.append(row)
             bar.set_postfix(test_success=f"{row['test_success']:.2f}",
-                            train_success=f"{row['train_success']:.2f}", q=f"{row['mean_q']:.1f}", steps=env_steps)
+                            train_success=f"{row['train_success']:.2f}", q=f"{row['mean_q']:.1f}", steps=f"{env_steps:,}")
             if run_dir is not None:
                 save_her_run(run_dir, env_id, cfg, dims, agent, buffer, rng, metrics, seed, command,
                              epoch + 1, env_steps, row["wall_time"])
@@ -162,8 +162,12 @@ def train_her(
                             "interrupted_in_epoch": epoch + 1, "interrupted_in_cycle": cycle + 1}
             runs.atomic_torch_save(_her_checkpoint(env_id, cfg, dims, agent, metrics, seed, command, progress_now),
                                    saved)
-        next_step = (f"--resume continues from epoch {checkpointed}, the last one checkpointed ({runs.CHECKPOINT})"
-                     if run_dir is not None else "nothing was saved (no run directory)")
+        if run_dir is None:
+            next_step = "nothing was saved (no run directory)"
+        elif checkpointed == 0:
+            next_step = f"no epoch had finished, so there is no {runs.CHECKPOINT} yet: --resume starts the run again"
+        else:
+            next_step = f"--resume continues from epoch {checkpointed}, the last one checkpointed ({runs.CHECKPOINT})"
         raise runs.TrainingInterrupted(saved, next_step) from None
     finally:
         bar.close()

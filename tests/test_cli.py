@@ -31,6 +31,11 @@ def run_cli(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
     (["train", "FetchReach-v4", "--set", "strategy=best"], "unknown goal strategy 'best'"),
     (["view", "no/such/checkpoint.pt"], "does not exist"),
     (["record", "zero", "--out", "x.npz"], "--env is needed"),
+    (["record", "random", "--env", "Pendulum-v1", "--out", "x.npz"], "Pendulum-v1 is not a goal env"),
+    (["view", "x.npz"], "does not exist; make one with `her-lab record`"),
+    (["train", "Pendulum-v1", "--set", "tau=5"], "tau must be in (0, 1], got 5.0"),
+    (["train", "Pendulum-v1", "--set", "hidden_sizes=64"], "hidden_sizes must be two positive widths"),
+    (["train", "FetchReach-v4", "--set", "polyak=1.5"], "polyak must be in [0, 1], got 1.5"),
 ])
 def test_bad_input_exit_code_and_message(args, message, tmp_path, capsys):
     run_dir = tmp_path / "run"
@@ -48,11 +53,43 @@ def test_non_positive_steps_is_a_usage_error(capsys):
     assert "must be a positive integer" in capsys.readouterr().err
 
 
-def test_corrupt_and_mismatched_checkpoints(tmp_path, capsys):
+@pytest.mark.parametrize("junk", [b"not a checkpoint at all", b"junk\n", b"hello", b"abcdefgh12345"])
+def test_junk_checkpoints_are_corrupt_not_a_traceback(junk, tmp_path, capsys):
+    """The unpickler fails on junk in many ways (KeyError, IndexError, ...): one message for all."""
     bad = tmp_path / "bad.pt"
-    bad.write_bytes(b"not a checkpoint at all")
+    bad.write_bytes(junk)
     assert main(["eval", str(bad)]) == 2
     assert "corrupt or truncated" in capsys.readouterr().err
+
+
+def test_run_dir_that_is_a_file_or_cannot_be_made(tmp_path, capsys):
+    (tmp_path / "afile").write_text("mine")
+    assert main(["train", "Pendulum-v1", "--steps", "10", "--run-dir", str(tmp_path / "afile")]) == 2
+    assert "is a file, not a directory" in capsys.readouterr().err
+    assert (tmp_path / "afile").read_text() == "mine"
+    assert main(["train", "Pendulum-v1", "--steps", "10", "--run-dir", str(tmp_path / "afile" / "run")]) == 2
+    assert "cannot create run directory" in capsys.readouterr().err
+
+
+def test_record_makes_missing_folders_and_checks_its_input_first(tmp_path, capsys):
+    out = tmp_path / "new" / "folder" / "zero.npz"
+    assert main(["record", "zero", "--env", "FetchReach-v4", "--episodes", "1", "--out", str(out)]) == 0
+    assert out.is_file()
+    (tmp_path / "afile").write_text("mine")
+    assert main(["record", "zero", "--env", "FetchReach-v4", "--out", str(tmp_path / "afile" / "x.npz")]) == 2
+    assert "is a file, not a folder" in capsys.readouterr().err
+    shipped = Path(__file__).resolve().parents[1] / "assets" / "checkpoints" / "FetchPickAndPlace-v4.pt"
+    assert main(["record", str(shipped), "--env", "FetchPush-v4", "--out", str(tmp_path / "y.npz")]) == 2
+    assert "this checkpoint is a FetchPickAndPlace-v4 agent" in capsys.readouterr().err
+    assert not (tmp_path / "y.npz").exists()
+    assert main(["view", str(out), "--export-html", str(tmp_path / "x.html"), "--episode", "5"]) == 2
+    assert "the recording has episodes 0-0" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exc:
+        main(["view", str(out), "--port", "99999"])
+    assert exc.value.code == 2 and "1-65535" in capsys.readouterr().err
+
+
+def test_mismatched_checkpoints(tmp_path, capsys):
     foreign = tmp_path / "foreign.pt"
     torch.save({"weights": torch.zeros(3)}, foreign)
     assert main(["eval", str(foreign)]) == 2

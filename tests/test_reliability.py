@@ -17,9 +17,14 @@ SMALL = ["--cycles", "2", "--set", "n_batches=5", "--set", "batch_size=64", "--s
 TINY = ["--epochs", "4", "--workers", "1", *SMALL]
 
 
+# Updates big enough that the 4 epochs take longer than the longest wait before a kill (9 s)
+# even on a fast, idle machine: with SMALL's they took 4.8 s, and no kill came before the end.
+SLOW_ENOUGH = ["--set", "n_batches=80", "--set", "batch_size=1024"]
+
+
 def start(run_dir: Path, resume: bool) -> subprocess.Popen:
     args = [sys.executable, "-m", "her_lab.cli", "train", "FetchReach-v4", "--seed", "4", "--run-dir", str(run_dir),
-            *TINY, *(["--resume"] if resume else [])]
+            *TINY, *SLOW_ENOUGH, *(["--resume"] if resume else [])]
     return subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
 
 
@@ -158,7 +163,7 @@ def test_ctrl_c_stops_at_the_end_of_the_cycle_and_twice_at_once(tmp_path):
         runs._on_ctrl_c(signal.SIGINT, None)  # the second: at once (the first is still pending)
     cfg = her_preset("FetchReach-v4").replace(epochs=1, cycles=3, episodes_per_cycle=1, workers=1, n_batches=2,
                                                batch_size=32, test_episodes=1)
-    with pytest.raises(runs.TrainingInterrupted):
+    with pytest.raises(runs.TrainingInterrupted, match="no epoch had finished"):  # (nothing to --resume from)
         train_her("FetchReach-v4", cfg, seed=0, run_dir=tmp_path, progress=False)
     assert runs.load_checkpoint(tmp_path / runs.INTERRUPTED)["progress"]["interrupted_in_cycle"] == 1
     runs.raise_pending_ctrl_c()  # it was consumed: nothing is pending any more
