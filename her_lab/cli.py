@@ -50,7 +50,7 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--resume", action="store_true", help="continue the run in --run-dir from its checkpoint")
     train.add_argument("--force", action="store_true", help="overwrite a non-empty --run-dir")
     train.add_argument("--device", default="auto", choices=("auto", "cpu", "cuda"))
-    train.add_argument("--no-progress", action="store_true", help="no progress bar")
+    train.add_argument("--no-progress", action="store_true", help="no progress bar: one line per epoch (HER) or evaluation (DDPG)")
     train.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
                        help="override any config field, e.g. --set batch_size=512 (repeatable)")
     ddpg = train.add_argument_group("DDPG only")
@@ -181,7 +181,8 @@ def cmd_train(args: argparse.Namespace) -> int:
             ckpt = runs.load_checkpoint(run_dir / runs.CHECKPOINT, args.env_id)
             saved = config_from_dict("her", ckpt["config"])
             cfg = saved.replace(epochs=args.epochs or saved.epochs)
-        result = train_her(args.env_id, cfg, args.seed, run_dir, resume, not args.no_progress, device, command)
+        result = train_her(args.env_id, cfg, args.seed, run_dir, resume, not args.no_progress, device, command,
+                           log_epochs=args.no_progress)
         last = result.metrics[-1] if result.metrics else {}
         if last:
             print(f"done: epoch {last['epoch']}, test success {last['test_success']:.2f}, "
@@ -195,7 +196,8 @@ def cmd_train(args: argparse.Namespace) -> int:
     if args.resume:
         raise UsageError("--resume is for HER runs; a DDPG run takes minutes, start it again (--force)")
     runs.prepare_run_dir(run_dir, resume=False, force=args.force)
-    result = train_ddpg(args.env_id, cfg, args.seed, run_dir, not args.no_progress, device, command)
+    result = train_ddpg(args.env_id, cfg, args.seed, run_dir, not args.no_progress, device, command,
+                        log_evals=args.no_progress)
     print(f"done: final evaluation return {result.final_eval['mean_return']:.1f} "
           f"± {result.final_eval['std_return']:.1f}; run dir {run_dir}")
     return 0

@@ -72,8 +72,10 @@ def to_tensors(batch: dict[str, np.ndarray], device: torch.device) -> dict[str, 
 
 
 def train_ddpg(env_id: str, cfg: DDPGConfig, seed: int = 0, run_dir: Path | None = None,
-               progress: bool = True, device: str = "cpu", command: str = "") -> DDPGRun:
-    """Train DDPG for ``cfg.total_steps`` steps; evaluate every ``cfg.eval_every`` steps."""
+               progress: bool = True, device: str = "cpu", command: str = "", log_evals: bool = False) -> DDPGRun:
+    """Train DDPG for ``cfg.total_steps`` steps; evaluate every ``cfg.eval_every`` steps.
+
+    ``progress`` shows a progress bar; ``log_evals`` prints one line per evaluation instead."""
     check_env_id(env_id)
     torch.set_num_threads(cfg.torch_threads)
     torch.manual_seed(seed)
@@ -129,8 +131,13 @@ def train_ddpg(env_id: str, cfg: DDPGConfig, seed: int = 0, run_dir: Path | None
             if step % cfg.eval_every == 0 or step == cfg.total_steps:
                 ev = evaluate_ddpg(agent, eval_env, cfg.eval_episodes, EVAL_SEED_OFFSET + seed)
                 metrics.append(_row(step, episode, None, ev["mean_return"], recent, t0))
-                bar.set_postfix(eval_return=f"{ev['mean_return']:.0f}", last_return=f"{last_return:.0f}",
-                                critic_loss=f"{recent.get('critic_loss', float('nan')):.3f}")
+                # ("-": no episode has ended yet, or no update made: random actions until learning_starts)
+                last = f"{last_return:.0f}" if np.isfinite(last_return) else "-"
+                loss = f"{recent['critic_loss']:.3f}" if recent else "-"
+                bar.set_postfix(eval_return=f"{ev['mean_return']:.0f}", last_return=last, critic_loss=loss)
+                if log_evals:
+                    print(f"step {step:,}/{cfg.total_steps:,}: eval return {ev['mean_return']:.0f}, last episode "
+                          f"{last}, critic loss {loss}", flush=True)
                 if run_dir is not None:
                     save_ddpg_run(Path(run_dir), env_id, cfg, env, agent, metrics, seed, command, step)
         final = evaluate_ddpg(agent, eval_env, cfg.eval_episodes, EVAL_SEED_OFFSET + seed)

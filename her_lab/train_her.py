@@ -93,8 +93,12 @@ def train_her(
     progress: bool = True,
     device: str = "cpu",
     command: str = "",
+    log_epochs: bool = False,
 ) -> HERRun:
-    """Train DDPG + HER on ``env_id`` for ``cfg.epochs`` epochs; returns agent and metrics."""
+    """Train DDPG + HER on ``env_id`` for ``cfg.epochs`` epochs; returns agent and metrics.
+
+    ``progress`` shows a progress bar; ``log_epochs`` prints one line per epoch instead
+    (``her-lab train --no-progress``: for logs and background runs)."""
     torch.set_num_threads(cfg.torch_threads)
     torch.manual_seed(seed)
     rng = np.random.default_rng(seed)
@@ -126,6 +130,7 @@ def train_her(
         for epoch in range(start_epoch, cfg.epochs):
             losses: list[dict[str, float]] = []
             train_success: list[float] = []
+            bar.set_description(f"HER {env_id} epoch {epoch + 1}/{cfg.epochs}")
             for cycle in range(cfg.cycles):
                 episode_seed = seed * 1_000_003 + (epoch * cfg.cycles + cycle) * 97
                 cycle_losses, success = run_cycle(agent, cfg, train_envs, buffer, reward_fn, rng, T, episode_seed)
@@ -147,6 +152,10 @@ def train_her(
             metrics.append(row)
             bar.set_postfix(test_success=f"{row['test_success']:.2f}",
                             train_success=f"{row['train_success']:.2f}", q=f"{row['mean_q']:.1f}", steps=f"{env_steps:,}")
+            if log_epochs:
+                print(f"epoch {row['epoch']}/{cfg.epochs}: test success {row['test_success']:.2f}, train success "
+                      f"{row['train_success']:.2f}, mean Q {row['mean_q']:.1f}, {env_steps:,} env steps, "
+                      f"{row['wall_time']:.0f} s", flush=True)
             if run_dir is not None:
                 save_her_run(run_dir, env_id, cfg, dims, agent, buffer, rng, metrics, seed, command,
                              epoch + 1, env_steps, row["wall_time"])

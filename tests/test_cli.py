@@ -103,10 +103,21 @@ def test_refuses_non_empty_run_dir(tmp_path, capsys):
     assert (tmp_path / "keep.txt").read_text() == "precious"
 
 
+def test_her_without_progress_bar_logs_each_epoch(tmp_path):
+    out = run_cli("train", "FetchReach-v4", "--epochs", "2", "--workers", "1", "--cycles", "1", "--set", "n_batches=2",
+                  "--set", "batch_size=32", "--set", "test_episodes=1", "--run-dir", str(tmp_path / "r"), "--no-progress")
+    assert out.returncode == 0, out.stderr
+    lines = out.stdout.splitlines()
+    assert [line.split(":")[0] for line in lines if line.startswith("epoch ")] == ["epoch 1/2", "epoch 2/2"]
+    assert lines[-1].startswith("done: epoch 2, test success ")
+
+
 def test_pendulum_end_to_end(tmp_path):
     run_dir = tmp_path / "pend"
     out = run_cli("train", "Pendulum-v1", "--steps", "400", "--seed", "1", "--run-dir", str(run_dir), "--no-progress")
     assert out.returncode == 0, out.stderr
+    # --no-progress logs each evaluation; before learning_starts there is no loss yet ("-", not nan)
+    assert "step 400/400: eval return" in out.stdout and "critic loss -" in out.stdout
     for name in ("config.json", "metrics.csv", "checkpoint.pt", "learning_curve.png"):
         assert (run_dir / name).stat().st_size > 0
     header = (run_dir / "metrics.csv").read_text().splitlines()[0].split(",")
