@@ -158,9 +158,9 @@ class HERConfig:
     bf16_matmuls: bool = False
     """Mixed precision for the updates: the hidden layers' matmuls in bfloat16 (torch.autocast);
     first and last layers, weights, losses and Adam in float32. 1.3x faster updates on an
-    AMX CPU (slower without AVX512-BF16/AMX). Two Push seeds learned within float32's seed
-    spread (0.84, 0.83 at 400k steps; float32: 0.94, 0.19), too few to make it the default
-    (benchmarks/RESULTS.md, Performance)."""
+    AMX CPU (slower without AVX512-BF16/AMX). Three Push seeds each, at 400k steps: bf16 0.84,
+    0.83, 0.15; float32 0.94, 0.19, 0.67. Seed spread swamps any difference, and results
+    would depend on the CPU, so it is off by default (benchmarks/RESULTS.md, Performance)."""
 
     def __post_init__(self) -> None:
         from her_lab.her import GoalStrategy
