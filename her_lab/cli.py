@@ -280,7 +280,9 @@ def cmd_view(args: argparse.Namespace) -> int:
     viewer = ReplayViewer(rec, agent=agent, port=args.port, host=args.host).start()
     if Path(args.source).suffix == ".npz":
         viewer.watch(args.source)  # re-record to the same file and the browser follows
-    print(f"her_lab viewer: {viewer.url}  ({rec.n_episodes} episodes of {rec.env_id}; Ctrl+C to stop)", flush=True)
+    # (start() has printed the URL)
+    episodes = f"{rec.n_episodes} episode{'s' if rec.n_episodes != 1 else ''}"
+    print(f"her_lab viewer: {episodes} of {rec.env_id}; Ctrl+C to stop", flush=True)
     viewer.serve_forever()
     return 0
 
