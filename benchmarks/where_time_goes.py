@@ -106,9 +106,7 @@ def compiled_against_eager(env_id: str, preset: str, threads: int, updates: int,
     eager_agent, batch, *_ = agent_and_batch(env_id, preset)
     compiled_agent, *_ = agent_and_batch(env_id, preset)
     compiled_update = torch.compile(compiled_agent.ddpg.update)
-    tensors = {"obs": torch.from_numpy(eager_agent.inputs(batch.obs, batch.goal)), "act": torch.from_numpy(batch.act),
-               "rew": torch.from_numpy(batch.reward),
-               "next_obs": torch.from_numpy(eager_agent.inputs(batch.next_obs, batch.goal))}
+    tensors = eager_agent.tensors(batch)
     t0 = time.perf_counter()
     for _ in range(3):
         compiled_update(tensors)

@@ -215,8 +215,9 @@ def cmd_eval(args: argparse.Namespace) -> int:
     return 0
 
 
-def _recording_and_agent(source: str, episodes: int, seed: int):
-    """A Recording and, for a checkpoint, its agent (for the Q landscape and what-if)."""
+def _recording_and_agent(source: str, episodes: int, seed: int, env_id: str | None = None):
+    """A Recording and, for a checkpoint, its agent (for the Q landscape and what-if).
+    With ``env_id``, a source made on another env is a UsageError (before any recording)."""
     from her_lab.envs import is_goal_env_id
     from her_lab.record import Recording, record_episodes
     from her_lab.runs import load_checkpoint
@@ -224,12 +225,20 @@ def _recording_and_agent(source: str, episodes: int, seed: int):
 
     path = Path(source)
     if path.suffix == ".npz":
-        return Recording.load(path), None
+        rec = Recording.load(path)
+        _check_env(env_id, rec.env_id, f"recording is of {rec.env_id}")
+        return rec, None
     ckpt = load_checkpoint(path)
+    _check_env(env_id, ckpt["env_id"], f"checkpoint is a {ckpt['env_id']} agent")
     if not is_goal_env_id(ckpt["env_id"]):
         raise UsageError(f"{path} is a {ckpt['env_id']} agent; the viewer replays Fetch (goal env) agents only")
     agent = load_goal_agent(ckpt)
     return record_episodes(agent, ckpt["env_id"], episodes, seed), agent
+
+
+def _check_env(env_id: str | None, source_env_id: str, what_it_is: str) -> None:
+    if env_id is not None and env_id != source_env_id:
+        raise UsageError(f"--env {env_id}: this {what_it_is}; --env is for the random and zero policies (leave it out)")
 
 
 def _check_out_file(path: Path) -> None:
@@ -252,14 +261,7 @@ def cmd_record(args: argparse.Namespace) -> int:
             raise UsageError(f"--env is needed with the {args.policy!r} policy")
         rec = record_episodes(args.policy, args.env_id, args.episodes, args.seed)
     else:
-        if args.env_id is not None:
-            from her_lab.runs import load_checkpoint
-
-            trained_on = load_checkpoint(Path(args.policy))["env_id"]
-            if args.env_id != trained_on:
-                raise UsageError(f"--env {args.env_id}: this checkpoint is a {trained_on} agent; --env is for "
-                                 "the random and zero policies (leave it out)")
-        rec, _ = _recording_and_agent(args.policy, args.episodes, args.seed)
+        rec, _ = _recording_and_agent(args.policy, args.episodes, args.seed, env_id=args.env_id)
     out = rec.save(args.out)
     print(f"recorded {rec.n_episodes} episodes of {rec.env_id} (success {rec.final_success.mean():.2f}) to {out}")
     return 0
@@ -270,8 +272,10 @@ def cmd_view(args: argparse.Namespace) -> int:
     from her_lab.viewer import ReplayViewer, export_html, export_video
 
     if args.export_html or args.export_video:
-        if not 0 <= args.episode < rec.n_episodes:
-            raise UsageError(f"--episode {args.episode}: the recording has episodes 0-{rec.n_episodes - 1}")
+        try:
+            rec.episode(args.episode)  # (the exports check it too, but only after starting their work)
+        except IndexError as err:
+            raise UsageError(f"--{err}") from None
         if args.export_html:
             print(f"wrote {export_html(rec, args.export_html, episode=args.episode)}")
         if args.export_video:

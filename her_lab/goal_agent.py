@@ -99,6 +99,10 @@ class GoalAgent:
         """One DDPG step on a relabelled minibatch (Figure 1.2: "one step of optimization
         using A"). Time-limit ends are not terminal, so nothing is by default; the
         ablation passes ``terminal_step = T-1`` to (wrongly) cut the return there."""
+        return self.ddpg.update(self.tensors(batch, terminal_step))
+
+    def tensors(self, batch: HERBatch, terminal_step: int | None = None) -> dict[str, torch.Tensor]:
+        """The minibatch as ``DDPG.update`` takes it: normalised s || g, a, r, s' || g."""
         dev = self.ddpg.device
         tensors = {
             "obs": torch.from_numpy(self.inputs(batch.obs, batch.goal)).to(dev),
@@ -109,7 +113,7 @@ class GoalAgent:
         if terminal_step is not None:
             last = (batch.t == terminal_step).astype(np.float32)
             tensors["terminated"] = torch.from_numpy(last).to(dev)
-        return self.ddpg.update(tensors)
+        return tensors
 
     def update_targets(self) -> None:
         """theta' <- polyak * theta' + (1 - polyak) * theta (once per cycle)."""

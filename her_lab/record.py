@@ -126,7 +126,7 @@ class Recording:
     def episode(self, index: int) -> int:
         """``index`` checked against the number of episodes."""
         if not 0 <= index < self.n_episodes:
-            raise IndexError(f"episode {index} out of range [0, {self.n_episodes - 1}]")
+            raise IndexError(f"episode {index}: the recording has episodes 0-{self.n_episodes - 1}")
         return int(index)
 
     # ------------------------------------------------------------------ files
