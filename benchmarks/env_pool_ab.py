@@ -1,10 +1,14 @@
-"""A/B of ``GoalEnvPool`` against its version at an earlier commit, interleaved in one run.
+"""A/B of env stepping against an earlier commit, interleaved in one run.
 
-The machine's speed drifts by tens of percent within minutes, so two separate
-throughput.py runs cannot compare two versions of the pool; this alternates them, repeat
-after repeat, with the same random actions, and reports the median of the per-pair ratios.
+``--module env_pool`` (the default) compares ``GoalEnvPool`` with its version at
+``--before``; ``--module envs`` compares the envs that ``her_lab.envs.make_env`` builds
+(the same pool steps both). The machine's speed drifts by tens of percent within
+minutes, so two separate throughput.py runs cannot compare two versions; this alternates
+them, repeat after repeat, with the same random actions, and reports the median of the
+per-pair ratios. ``--workers 1`` steps every env in this process.
 
     python benchmarks/env_pool_ab.py --before dd86348 --repeats 8
+    python benchmarks/env_pool_ab.py --module envs --before 368c25b --workers 1 2 --envs-per-worker 1 8
 """
 
 from __future__ import annotations
@@ -30,46 +34,52 @@ ENV_ID = "FetchPush-v4"
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def pool_at(revision: str) -> Any:
-    """``GoalEnvPool`` as her_lab/env_pool.py was at ``revision`` (a git commit)."""
-    source = subprocess.run(["git", "show", f"{revision}:her_lab/env_pool.py"], cwd=ROOT, check=True,
+def module_at(revision: str, name: str) -> Any:
+    """her_lab/``name``.py as it was at ``revision`` (a git commit), imported on its own."""
+    source = subprocess.run(["git", "show", f"{revision}:her_lab/{name}.py"], cwd=ROOT, check=True,
                             capture_output=True, text=True).stdout
     with tempfile.TemporaryDirectory() as folder:
-        path = Path(folder) / "env_pool_before.py"
+        path = Path(folder) / f"{name}_before.py"
         path.write_text(source)
-        spec = importlib.util.spec_from_file_location("env_pool_before", path)
+        spec = importlib.util.spec_from_file_location(f"{name}_before", path)
         module = importlib.util.module_from_spec(spec)
         spec.loader.exec_module(module)
-    return module.GoalEnvPool
+    return module
 
 
-def steps_per_second(pool_cls: Any, workers: int, envs_per_worker: int, vector_steps: int) -> float:
-    envs = pool_cls([lambda: make_env(ENV_ID)] * (workers * envs_per_worker), workers)
+def steps_per_second(pool_cls: Any, env_fn: Any, workers: int, envs_per_worker: int, vector_steps: int) -> float:
+    envs = pool_cls([lambda: env_fn(ENV_ID)] * (workers * envs_per_worker), workers)
     return vector_env_steps_per_second(envs, vector_steps)
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--before", required=True, help="git commit of the pool to compare against")
+    parser.add_argument("--before", required=True, help="git commit to compare against")
+    parser.add_argument("--module", choices=("env_pool", "envs"), default="env_pool",
+                        help="what to take from --before: the pool, or make_env's envs")
     parser.add_argument("--repeats", type=int, default=8)
     parser.add_argument("--env-steps", type=int, default=2000, help="env steps per measurement (whole episodes)")
-    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--workers", type=int, nargs="+", default=[2])
     parser.add_argument("--envs-per-worker", type=int, nargs="+", default=[1, 2, 8])
     parser.add_argument("--out", type=Path, default=Path("benchmarks/results/env_pool_ab.json"))
     args = parser.parse_args(argv)
     torch.set_num_threads(1)  # as while collecting (goal_agent.one_torch_thread)
-    pools = {"before": pool_at(args.before), "now": GoalEnvPool}
+    old = module_at(args.before, args.module)
+    versions = {"before": (old.GoalEnvPool, make_env) if args.module == "env_pool" else (GoalEnvPool, old.make_env),
+                "now": (GoalEnvPool, make_env)}
     layouts: dict[str, Any] = {}
-    for m in args.envs_per_worker:
-        vector_steps = 50 * max(1, round(args.env_steps / (50 * args.workers * m)))
-        rates: dict[str, list[float]] = {name: [] for name in pools}
-        for _ in range(args.repeats):
-            for name, pool_cls in pools.items():
-                rates[name].append(steps_per_second(pool_cls, args.workers, m, vector_steps))
-        ratios = [now / before for now, before in zip(rates["now"], rates["before"], strict=True)]
-        layouts[f"{args.workers}x{m}"] = {**{name: spread(r) for name, r in rates.items()}, "now_over_before": spread(ratios)}
-        print(f"{args.workers}x{m}: now / before = {spread(ratios)['median']:.2f}", flush=True)
-    write_result({"env_id": ENV_ID, "before": args.before, "env_steps_per_s": layouts}, args.out)
+    for w in args.workers:
+        for m in args.envs_per_worker:
+            vector_steps = 50 * max(1, round(args.env_steps / (50 * w * m)))
+            rates: dict[str, list[float]] = {name: [] for name in versions}
+            for _ in range(args.repeats):
+                for name, (pool_cls, env_fn) in versions.items():
+                    rates[name].append(steps_per_second(pool_cls, env_fn, w, m, vector_steps))
+            ratios = [now / before for now, before in zip(rates["now"], rates["before"], strict=True)]
+            layouts[f"{w}x{m}"] = {**{name: spread(r) for name, r in rates.items()}, "now_over_before": spread(ratios)}
+            print(f"{w}x{m}: now / before = {spread(ratios)['median']:.2f}", flush=True)
+    write_result({"env_id": ENV_ID, "before": args.before, "module": args.module, "env_steps_per_s": layouts},
+                 args.out)
     return 0
 
 

@@ -108,43 +108,13 @@ def make_env(env_id: str, render_mode: str | None = None, **kwargs: Any) -> gym.
     return env
 
 
-class _CachedJointObs:
-    """gymnasium-robotics' ``mujoco_utils`` module for one Fetch env, except that
-    ``robot_get_obs`` reads joint addresses found once.
-
-    The stock helper looks every robot joint up by name, twice, on every step and every
-    reset: 30 name lookups per step, about a fifth of a FetchPush step on this machine, to
-    return the 15 joint values of which a Fetch observation uses the two fingers. Every
-    other helper is the module's own, and the observations are bit-identical
-    (``tests/test_envs.py``); the env steps ~1.3x faster (benchmarks/RESULTS.md).
-    """
-
-    def __init__(self, utils: ModuleType, model: Any, joint_names: tuple[str, ...]):
-        mujoco = import_mujoco()
-        self._utils = utils
-        self._joint_names = tuple(joint_names)
-        ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, n) for n in joint_names if n.startswith("robot")]
-        one_value = (mujoco.mjtJoint.mjJNT_HINGE, mujoco.mjtJoint.mjJNT_SLIDE)
-        if not ids or min(ids) < 0 or any(model.jnt_type[i] not in one_value for i in ids):
-            raise ValueError("the robot's joints are not all hinges and slides")
-        self._qpos_index = np.asarray(model.jnt_qposadr[ids])
-        self._qvel_index = np.asarray(model.jnt_dofadr[ids])
-
-    def __getattr__(self, name: str) -> Any:
-        return getattr(self._utils, name)
-
-    def robot_get_obs(self, model: Any, data: Any, joint_names: Any) -> tuple[np.ndarray, np.ndarray]:
-        """(qpos, qvel) of the joints whose names start with "robot", in model order."""
-        if tuple(joint_names) != self._joint_names:  # asked about another joint list: the stock path
-            return self._utils.robot_get_obs(model, data, joint_names)
-        return data.qpos[self._qpos_index], data.qvel[self._qvel_index]  # fancy indexing copies
-
-
 def _cache_joint_lookups(env: gym.Env) -> None:
-    """Install ``_CachedJointObs`` in a Fetch env; an env laid out differently keeps the stock helpers."""
+    """Install ``FetchLookups`` in a Fetch env; an env laid out differently keeps the stock helpers."""
+    from her_lab.fetch_lookups import FetchLookups
+
     u = env.unwrapped
     try:
-        u._utils = _CachedJointObs(u._utils, u.model, u._model_names.joint_names)
+        u._utils = FetchLookups(u._utils, import_mujoco(), u.model, u._model_names.joint_names)
     except (AttributeError, ValueError):
         pass
 

@@ -118,12 +118,15 @@ def test_ablation_steps_to_reach_ignores_a_lone_lucky_epoch():
     assert steps_to_reach(rows[:2], 0.5, smooth=3) is None  # too short to average
 
 
-def test_env_pool_ab_smoke(tmp_path):
+@pytest.mark.parametrize("module", ["env_pool", "envs"])
+def test_env_pool_ab_smoke(tmp_path, module):
     out = tmp_path / "ab.json"
     if subprocess.run(["git", "cat-file", "-e", "dd86348"], cwd=ROOT, capture_output=True).returncode:
         pytest.skip("this clone lacks the commit the A/B compares against (a shallow clone?)")
-    proc = run("benchmarks/env_pool_ab.py", "--before", "dd86348", "--repeats", "1", "--env-steps", "100",
-               "--envs-per-worker", "1", "--out", str(out))
+    proc = run("benchmarks/env_pool_ab.py", "--before", "dd86348", "--module", module, "--repeats", "1",
+               "--env-steps", "100", "--workers", "1", "2", "--envs-per-worker", "1", "--out", str(out))
     assert proc.returncode == 0, proc.stderr
     data = json.loads(out.read_text())
-    assert data["env_steps_per_s"]["2x1"]["now_over_before"]["median"] > 0
+    assert data["module"] == module
+    assert {"1x1", "2x1"} <= set(data["env_steps_per_s"])
+    assert all(layout["now_over_before"]["median"] > 0 for layout in data["env_steps_per_s"].values())

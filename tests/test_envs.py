@@ -123,13 +123,13 @@ def test_grasped_start_puts_the_block_between_the_fingers():
 
 
 
-@pytest.mark.parametrize("env_id", ["FetchPush-v4", "FetchPickAndPlace-v4"])
-def test_cached_joint_lookups_give_bit_identical_episodes(env_id):
+@pytest.mark.parametrize("env_id", ["FetchReach-v4", "FetchPush-v4", "FetchPickAndPlace-v4"])
+def test_cached_lookups_give_bit_identical_episodes(env_id):
     import gymnasium as gym
 
     fast = make_env(env_id)  # (which registers the robotics envs)
-    stock = gym.make(env_id)  # the same env without the cache
-    assert type(fast.unwrapped._utils).__name__ == "_CachedJointObs"
+    stock = gym.make(env_id)  # the same env with gymnasium-robotics' own helpers
+    assert type(fast.unwrapped._utils).__name__ == "FetchLookups"
     assert type(stock.unwrapped._utils).__name__ == "module"
     actions = np.random.default_rng(0).uniform(-1, 1, (120, 4)).astype(np.float32)
     pairs = [(stock.reset(seed=5)[0], fast.reset(seed=5)[0])]
@@ -137,6 +137,9 @@ def test_cached_joint_lookups_give_bit_identical_episodes(env_id):
         (o1, r1, te1, tr1, i1), (o2, r2, te2, tr2, i2) = stock.step(action), fast.step(action)
         assert (r1, te1, tr1, i1) == (r2, te2, tr2, i2)
         pairs.append((o1, o2))
+        d1, d2 = stock.unwrapped.data, fast.unwrapped.data  # the whole sim state, not just what is observed
+        for field in ("qpos", "qvel", "mocap_pos", "mocap_quat", "ctrl"):
+            assert np.array_equal(getattr(d1, field), getattr(d2, field)), field
         if i == 59:  # and across a reset
             pairs.append((stock.reset()[0], fast.reset()[0]))
     for o1, o2 in pairs:
@@ -146,17 +149,33 @@ def test_cached_joint_lookups_give_bit_identical_episodes(env_id):
         assert np.ptp([o["observation"][9] for o, _ in pairs]) > 1e-3
 
 
-def test_cached_joint_lookups_fall_back_for_another_joint_list():
+def test_cached_lookups_answer_other_questions_like_the_stock_helpers():
     import gymnasium_robotics.utils.mujoco_utils as stock_utils
+    import mujoco
 
     env = make_env("FetchPickAndPlace-v4")
     env.reset(seed=0)
     u = env.unwrapped
+    utils, model, data = u._utils, u.model, u.data
     some = [n for n in u._model_names.joint_names if "finger" in n or n.startswith("object")]
-    for names in (some, u._model_names.joint_names):
-        mine = u._utils.robot_get_obs(u.model, u.data, names)
-        theirs = stock_utils.robot_get_obs(u.model, u.data, names)
+    for names in (some, u._model_names.joint_names):  # another joint list goes to the stock helper
+        mine = utils.robot_get_obs(model, data, names)
+        theirs = stock_utils.robot_get_obs(model, data, names)
         assert all(np.array_equal(a, b) for a, b in zip(mine, theirs, strict=True))
+    for site in ("robot0:grip", "object0", "target0"):
+        for helper in ("get_site_xpos", "get_site_xmat", "get_site_xvelp", "get_site_xvelr"):
+            assert np.array_equal(getattr(utils, helper)(model, data, site),
+                                  getattr(stock_utils, helper)(model, data, site)), (helper, site)
+    assert np.array_equal(utils.get_joint_qpos(model, data, "object0:joint"),
+                          stock_utils.get_joint_qpos(model, data, "object0:joint"))
+    other = mujoco.MjModel.from_xml_string("<mujoco><worldbody><site name='s'/></worldbody></mujoco>")
+    assert np.array_equal(utils.get_site_xpos(other, mujoco.MjData(other), "s"), np.zeros(3))  # another model
+    with pytest.raises(AssertionError, match="nowhere"):
+        utils.get_site_xpos(model, data, "nowhere")
+    with pytest.raises(AssertionError, match="nothing"):
+        utils.set_joint_qpos(model, data, "nothing", 0.0)
+    with pytest.raises(AssertionError, match="incorrect shape"):
+        utils.set_joint_qpos(model, data, "object0:joint", [0.0, 1.0])
 
 
 def test_acting_runs_on_one_torch_thread_and_restores_the_count():
