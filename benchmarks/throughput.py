@@ -82,20 +82,40 @@ def env_steps_per_second(env_id: str, workers: int, envs_per_worker: int, steps:
     return vector_env_steps_per_second(make_vector_env(env_id, workers * envs_per_worker, seed=0, workers=workers), steps)
 
 
+class _EnvList:
+    """Envs stepped one after another in this process, with nothing else: no observation
+    batching (SyncVectorEnv's costs ~10% of a Fetch step), no commands, no waiting."""
+
+    def __init__(self, envs: list[Any]):
+        self.envs = envs
+
+    def step(self, actions: np.ndarray) -> None:
+        for env, action in zip(self.envs, actions, strict=True):
+            env.step(action)
+
+    def reset(self, seed: int | None = None) -> None:
+        for j, env in enumerate(self.envs):
+            env.reset(seed=None if seed is None else seed + j)
+
+    def close(self) -> None:
+        for env in self.envs:
+            env.close()
+
+
 def _independent_share(env_id: str, rank: int, envs: int, steps: int, start: Any, rates: Any) -> None:
     """One process of ``independent_env_steps_per_second``: build its envs, wait for the
-    others, then time ``steps`` vector steps."""
+    others, then time ``steps`` steps of each."""
     torch.set_num_threads(1)
-    vec = make_vector_env(env_id, envs, seed=rank * envs, workers=1)
+    own = _EnvList([make_env(env_id) for _ in range(envs)])
     start.wait()
-    rates.put(vector_env_steps_per_second(vec, steps))
+    rates.put(steps * envs / seconds_of_random_steps(own, steps, (envs, 4), seed=rank))
 
 
 def independent_env_steps_per_second(env_id: str, workers: int, envs_per_worker: int, steps: int) -> float:
     """Env steps per second summed over ``workers`` processes that share nothing, each
-    taking ``steps`` vector steps of its own ``envs_per_worker`` envs, started together:
-    the no-coordination bound for a pool of that layout (no commands, no shared memory,
-    no waiting on the slowest block)."""
+    taking ``steps`` steps of its own ``envs_per_worker`` envs (``_EnvList``), started
+    together: the no-coordination bound for a pool of that layout (no commands, no shared
+    memory, no waiting on the slowest block, no batching of observations)."""
     ctx = mp.get_context("fork")
     start, rates = ctx.Barrier(workers), ctx.Queue()
     procs = [ctx.Process(target=_independent_share, args=(env_id, rank, envs_per_worker, steps, start, rates))

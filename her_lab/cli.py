@@ -6,6 +6,7 @@ import argparse
 import json
 import os
 import shlex
+import socket
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -36,6 +37,19 @@ def _port(text: str) -> int:
     if not 1 <= value <= 65535:
         raise argparse.ArgumentTypeError(f"must be a port number in 1-65535, got {value}")
     return value
+
+
+def _host(text: str) -> str:
+    """An address of this machine to serve on: viser waits forever on any other."""
+    try:
+        family, _, _, _, address = socket.getaddrinfo(text, None, type=socket.SOCK_STREAM)[0]
+        with socket.socket(family, socket.SOCK_STREAM) as probe:
+            probe.bind((address[0], 0))
+    except OSError as err:  # (socket.gaierror, for a name that does not resolve, is one too)
+        raise argparse.ArgumentTypeError(
+            f"cannot serve on {text!r} ({err.strerror or err}); use one of this machine's own addresses: "
+            "127.0.0.1 (this machine only) or 0.0.0.0 (every network interface)") from None
+    return text
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -86,7 +100,8 @@ def build_parser() -> argparse.ArgumentParser:
     view.add_argument("--episodes", type=_positive, default=5, help="episodes to record from a checkpoint")
     view.add_argument("--seed", type=int, default=0)
     view.add_argument("--port", type=_port, default=8080, help="the next free port is taken if busy")
-    view.add_argument("--host", default="127.0.0.1")
+    view.add_argument("--host", type=_host, default="127.0.0.1",
+                      help="the address to serve on: 127.0.0.1 (this machine only) or 0.0.0.0 (every interface)")
     view.add_argument("--export-html", type=Path, default=None, help="write a self-contained HTML replay and exit")
     view.add_argument("--export-video", type=Path, default=None, help="write a .gif/.mp4 of camera frames and exit")
     view.add_argument("--episode", type=int, default=0, help="the episode the exports show")

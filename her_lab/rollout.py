@@ -73,7 +73,7 @@ def evaluate_goal_policy(
     rounds = -(-episodes // n)
     batches = [collect_goal_episodes(vec_env, policy, horizon, seed=seed + 1000 * i) for i in range(rounds)]
     eps = concat_episodes(batches)
-    success = eps["success"][:episodes]
-    returns = eps["reward"][:episodes].sum(axis=1)
+    success = eps["success"][:episodes].astype(np.float64)  # (0.15, not float32's 0.15000000596)
+    returns = eps["reward"][:episodes].sum(axis=1, dtype=np.float64)
     return {"success_rate": float(success.mean()), "mean_return": float(returns.mean()),
             "std_return": float(returns.std()), "episodes": int(len(success))}

@@ -87,6 +87,10 @@ def test_record_makes_missing_folders_and_checks_its_input_first(tmp_path, capsy
     with pytest.raises(SystemExit) as exc:
         main(["view", str(out), "--port", "99999"])
     assert exc.value.code == 2 and "1-65535" in capsys.readouterr().err
+    for host in ("192.0.2.1", "no-such-host.invalid"):  # viser would wait forever to serve on these
+        with pytest.raises(SystemExit) as exc:
+            main(["view", str(out), "--host", host])
+        assert exc.value.code == 2 and f"cannot serve on '{host}'" in capsys.readouterr().err
 
 
 def test_mismatched_checkpoints(tmp_path, capsys):

@@ -135,3 +135,21 @@ def test_the_fixed_baseline_policies():
     first, again = uniform_random_policy(space, seed=1)(obs, goal), uniform_random_policy(space, seed=1)(obs, goal)
     assert np.array_equal(first, again), "the same seed gives the same actions"
     assert first.dtype == np.float32 and all(space.contains(a) for a in first) and len(np.unique(first)) == 12
+
+
+def test_test_success_is_the_plain_fraction_not_a_widened_float32(monkeypatch):
+    """3 successes in 20 episodes are 0.15 in metrics.csv and eval --json, not 0.15000000596."""
+    from types import SimpleNamespace
+
+    from her_lab import rollout
+
+    def episodes(vec_env, policy, horizon, seed):
+        success = np.zeros(vec_env.num_envs, dtype=np.float32)
+        success[:3] = 1.0
+        reward = -np.ones((vec_env.num_envs, horizon), dtype=np.float32)
+        return {"success": success, "reward": reward}
+
+    monkeypatch.setattr(rollout, "collect_goal_episodes", episodes)
+    result = rollout.evaluate_goal_policy(SimpleNamespace(num_envs=20), None, 50, 20, seed=0)
+    assert repr(result["success_rate"]) == "0.15" and result["mean_return"] == -50.0
+    assert all(type(v) in (float, int) for v in result.values())
