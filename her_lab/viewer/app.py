@@ -58,6 +58,7 @@ class ReplayViewer:
         self.timings: dict[str, float] = {}
         self._lock = threading.RLock()
         self._stop = threading.Event()
+        self._player: threading.Thread | None = None
         self._plots: dict[int, EpisodePlot] = {}
         self._cam_pool: ThreadPoolExecutor | None = None
         self._cam_state: dict[str, Any] = {"pending": False, "last": 0.0, "target": (0, 0)}
@@ -92,13 +93,17 @@ class ReplayViewer:
         set_initial_view(self.server)
         self._build_gui()
         self.set_step(0)
-        threading.Thread(target=self._play_loop, name="her_lab-replay", daemon=True).start()
+        self._player = threading.Thread(target=self._play_loop, name="her_lab-replay", daemon=True)
+        self._player.start()
         print(f"her_lab viewer: {self.url}")
         return self
 
     def close(self) -> None:
         """Stop playback, the camera thread and the server."""
         self._stop.set()
+        if self._player is not None and self._player is not threading.current_thread():
+            self._player.join(timeout=10)  # (a step being drawn finishes before the server goes)
+            self._player = None
         if self._cam_pool is not None:
             self._cam_pool.submit(self._close_camera).result(timeout=10)
             self._cam_pool.shutdown(wait=True)
