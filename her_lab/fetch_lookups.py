@@ -28,15 +28,16 @@ class FetchLookups:
         # robot_get_obs: the robot's joints (hinges and slides, one value each), in model order.
         self._joint_names = tuple(joint_names)
         robot = [self._id(mujoco.mjtObj.mjOBJ_JOINT, n) for n in joint_names if n.startswith("robot")]
-        one_value = (mujoco.mjtJoint.mjJNT_HINGE, mujoco.mjtJoint.mjJNT_SLIDE)
-        if not robot or min(robot) < 0 or any(model.jnt_type[i] not in one_value for i in robot):
+        # (ids and enums compared as ints: newer pybind11 enums are not equal to numpy ints)
+        one_value = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
+        if not robot or min(robot) < 0 or any(int(model.jnt_type[i]) not in one_value for i in robot):
             raise ValueError("the robot's joints are not all hinges and slides")
         self._robot_qpos = np.asarray(model.jnt_qposadr[robot])
         self._robot_qvel = np.asarray(model.jnt_dofadr[robot])
         # mocap_set_action: the mocap bodies and the bodies welded to them.
         mocaps, bodies = [], []
         for eq_type, obj1, obj2 in zip(model.eq_type, model.eq_obj1id, model.eq_obj2id, strict=True):
-            if eq_type == mujoco.mjtEq.mjEQ_WELD:
+            if int(eq_type) == int(mujoco.mjtEq.mjEQ_WELD):
                 obj1_is_mocap = model.body_mocapid[obj1] != -1
                 mocaps.append(model.body_mocapid[obj1] if obj1_is_mocap else model.body_mocapid[obj2])
                 bodies.append(obj2 if obj1_is_mocap else obj1)
@@ -66,7 +67,7 @@ class FetchLookups:
         joint = self._id(self._mujoco.mjtObj.mjOBJ_JOINT, name)
         assert joint != -1, f"Joint with name '{name}' is not part of the model!"
         kinds = self._mujoco.mjtJoint
-        size = {kinds.mjJNT_FREE: 7, kinds.mjJNT_BALL: 4}.get(model.jnt_type[joint], 1)
+        size = {int(kinds.mjJNT_FREE): 7, int(kinds.mjJNT_BALL): 4}.get(int(model.jnt_type[joint]), 1)
         return int(model.jnt_qposadr[joint]), size
 
     # --- the helpers a Fetch step calls ---------------------------------------------
