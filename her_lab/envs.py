@@ -104,11 +104,11 @@ def make_env(env_id: str, render_mode: str | None = None, **kwargs: Any) -> gym.
         return gym.make(env_id, render_mode=render_mode, **kwargs)
     _register_robotics()
     env = gym.make(env_id, render_mode=render_mode, **kwargs)
-    _cache_joint_lookups(env)
+    _cache_name_lookups(env)
     return env
 
 
-def _cache_joint_lookups(env: gym.Env) -> None:
+def _cache_name_lookups(env: gym.Env) -> None:
     """Install ``FetchLookups`` in a Fetch env; an env laid out differently keeps the stock helpers."""
     from her_lab.fetch_lookups import FetchLookups
 
