@@ -130,3 +130,30 @@ def test_env_pool_ab_smoke(tmp_path, module):
     assert data["module"] == module
     assert {"1x1", "2x1"} <= set(data["env_steps_per_s"])
     assert all(layout["now_over_before"]["median"] > 0 for layout in data["env_steps_per_s"].values())
+
+
+def test_compare_runs_smoke(tmp_path):
+    shipped = ROOT / "assets" / "checkpoints" / "FetchReach-v4"
+    ckpt = ROOT / "assets" / "checkpoints" / "FetchReach-v4.pt"
+    out = tmp_path / "same.json"
+    proc = run("benchmarks/compare_runs.py", str(shipped), str(shipped), "--checkpoints", str(ckpt), str(ckpt),
+               "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    data = json.loads(out.read_text())
+    assert data["bit_identical"] and data["checkpoints"]["identical"] and data["checkpoints"]["tensors"] > 0
+    # the same run written by today's code: float64 test success (0.35, not 0.3499999940395355) still matches
+    lines = (shipped / "metrics.csv").read_text().splitlines()
+    header, rows = lines[0].split(","), [line.split(",") for line in lines[1:]]
+    today = tmp_path / "today"
+    today.mkdir()
+    col = header.index("test_success")
+    for row in rows:
+        row[col] = repr(float(f"{float(row[col]):.6g}"))
+    (today / "metrics.csv").write_text("\n".join([",".join(header)] + [",".join(r) for r in rows]) + "\n")
+    assert run("benchmarks/compare_runs.py", str(shipped), str(today)).returncode == 0
+    # a run that differs in one loss, from epoch 2 on, is not
+    rows[1][header.index("critic_loss")] = "0.5"
+    (today / "metrics.csv").write_text("\n".join([",".join(header)] + [",".join(r) for r in rows]) + "\n")
+    proc = run("benchmarks/compare_runs.py", str(shipped), str(today), "--out", str(out))
+    assert proc.returncode == 1
+    assert json.loads(out.read_text())["metrics"]["first_difference"]["epoch"] == "2"
