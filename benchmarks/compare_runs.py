@@ -13,7 +13,6 @@ two agents (networks, targets, Adam's moments, normalisers) must be equal too.
 from __future__ import annotations
 
 import argparse
-import csv
 import sys
 from collections.abc import Iterator
 from pathlib import Path
@@ -23,31 +22,31 @@ import numpy as np
 import torch
 from common import write_result
 
-from her_lab.runs import METRICS, load_checkpoint
+from her_lab.runs import METRICS, load_checkpoint, read_metrics
 
 FLOAT32_COLUMNS = ("test_success", "test_return")  # written widened from float32 before session 7
 
 
-def _same(column: str, a: str, b: str) -> bool:
-    if a == b:
+def _same(column: str, a: float, b: float) -> bool:
+    if a == b or (np.isnan(a) and np.isnan(b)):
         return True
-    return column in FLOAT32_COLUMNS and np.float32(float(a)) == np.float32(float(b))
+    return column in FLOAT32_COLUMNS and np.float32(a) == np.float32(b)
 
 
 def compare_metrics(run_a: Path, run_b: Path) -> dict[str, Any]:
     """Epochs both runs have, how many of them are identical, and the first that is not."""
-    with open(run_a / METRICS, newline="") as fa, open(run_b / METRICS, newline="") as fb:
-        rows_a, rows_b = list(csv.DictReader(fa)), list(csv.DictReader(fb))
+    rows_a, rows_b = read_metrics(run_a / METRICS), read_metrics(run_b / METRICS)
     columns = [c for c in rows_a[0] if c != "wall_time"] if rows_a else []
     identical, first_difference = 0, None
     for ra, rb in zip(rows_a, rows_b, strict=False):
-        differing = {c: (ra.get(c), rb.get(c)) for c in columns if not _same(c, ra.get(c, ""), rb.get(c, ""))}
+        nan = float("nan")
+        differing = {c: (ra.get(c), rb.get(c)) for c in columns if not _same(c, ra.get(c, nan), rb.get(c, nan))}
         identical += not differing
         if differing and first_difference is None:
-            first_difference = {"epoch": ra.get("epoch"), "columns": differing}
-    last = lambda rows: float(rows[-1]["wall_time"]) if rows else float("nan")  # noqa: E731
+            first_difference = {"epoch": int(ra["epoch"]), "columns": differing}
     return {"epochs": [len(rows_a), len(rows_b)], "identical_epochs": identical,
-            "first_difference": first_difference, "wall_time_s": [last(rows_a), last(rows_b)]}
+            "first_difference": first_difference,
+            "wall_time_s": [rows[-1]["wall_time"] if rows else float("nan") for rows in (rows_a, rows_b)]}
 
 
 def _tensors(state: Any, prefix: str = "") -> Iterator[tuple[str, Any]]:

@@ -156,4 +156,4 @@ def test_compare_runs_smoke(tmp_path):
     (today / "metrics.csv").write_text("\n".join([",".join(header)] + [",".join(r) for r in rows]) + "\n")
     proc = run("benchmarks/compare_runs.py", str(shipped), str(today), "--out", str(out))
     assert proc.returncode == 1
-    assert json.loads(out.read_text())["metrics"]["first_difference"]["epoch"] == "2"
+    assert json.loads(out.read_text())["metrics"]["first_difference"]["epoch"] == 2
