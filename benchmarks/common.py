@@ -35,6 +35,11 @@ def seconds_of_random_steps(env: Any, steps: int, action_shape: tuple[int, ...],
     return elapsed
 
 
+def whole_episodes(env_steps: int, num_envs: int) -> int:
+    """Vector steps for about ``env_steps`` env steps, in whole 50-step episodes."""
+    return 50 * max(1, round(env_steps / (50 * num_envs)))
+
+
 def vector_env_steps_per_second(envs: Any, steps: int) -> float:
     """Env steps per second, summed over the envs, of ``steps`` random vector steps (4-d actions)."""
     return steps * envs.num_envs / seconds_of_random_steps(envs, steps, (envs.num_envs, 4))

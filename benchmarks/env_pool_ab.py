@@ -25,7 +25,7 @@ from typing import Any
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 import torch  # noqa: E402
-from common import spread, vector_env_steps_per_second, write_result  # noqa: E402
+from common import spread, vector_env_steps_per_second, whole_episodes, write_result  # noqa: E402
 
 from her_lab.env_pool import GoalEnvPool  # noqa: E402
 from her_lab.envs import make_env  # noqa: E402
@@ -70,7 +70,7 @@ def main(argv: list[str] | None = None) -> int:
     layouts: dict[str, Any] = {}
     for w in args.workers:
         for m in args.envs_per_worker:
-            vector_steps = 50 * max(1, round(args.env_steps / (50 * w * m)))
+            vector_steps = whole_episodes(args.env_steps, w * m)
             rates: dict[str, list[float]] = {name: [] for name in versions}
             for _ in range(args.repeats):
                 for name, (pool_cls, env_fn) in versions.items():

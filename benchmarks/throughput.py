@@ -34,7 +34,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
-from common import seconds_of_random_steps, spread, vector_env_steps_per_second, write_result  # noqa: E402
+from common import seconds_of_random_steps, spread, vector_env_steps_per_second, whole_episodes, write_result  # noqa: E402
 
 from her_lab.config import her_preset  # noqa: E402
 from her_lab.envs import make_env, make_vector_env  # noqa: E402
@@ -126,11 +126,6 @@ def independent_env_steps_per_second(env_id: str, workers: int, envs_per_worker:
     for proc in procs:
         proc.join()
     return total
-
-
-def _whole_episodes(env_steps: int, num_envs: int) -> int:
-    """Vector steps for about ``env_steps`` env steps, in whole 50-step episodes."""
-    return 50 * max(1, round(env_steps / (50 * num_envs)))
 
 
 def mlp_update_flops(in_dim: int, act_dim: int, hidden: tuple[int, ...], batch: int) -> float:
@@ -234,9 +229,9 @@ def main(argv: list[str] | None = None) -> int:
     floor = spread([physics for physics, _ in timings])
     inprocess_wall = spread([wall for _, wall in timings])
     layouts = [(1, 1)] + [(args.workers, m) for m in args.envs_per_worker]  # (workers, envs per worker)
-    env = {f"{w}x{m}": spread([env_steps_per_second(ENV_ID, w, m, _whole_episodes(args.env_steps, w * m)) for _ in r])
+    env = {f"{w}x{m}": spread([env_steps_per_second(ENV_ID, w, m, whole_episodes(args.env_steps, w * m)) for _ in r])
            for w, m in layouts}
-    independent = {f"{w}x{m}": spread([independent_env_steps_per_second(ENV_ID, w, m, _whole_episodes(args.env_steps, w * m))
+    independent = {f"{w}x{m}": spread([independent_env_steps_per_second(ENV_ID, w, m, whole_episodes(args.env_steps, w * m))
                                        for _ in r])
                    for w, m in layouts if w > 1}
     matmul = spread([matmul_flops_per_second(args.threads) for _ in r])
