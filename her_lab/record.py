@@ -1,15 +1,15 @@
-"""Recording replayable goal-env episodes, restoring their MuJoCo states, and the
-small pieces of RL logic the replay viewer draws (hindsight markers, Q landscape,
-what-if rollouts).
+"""Replayable goal-env episodes: the Recording format and its .npz file, recording
+episodes with a policy, and restoring a recorded MuJoCo state into an env.
 
 A recording holds E episodes of T steps. Per-state arrays have T+1 entries
 (s_0..s_T), per-transition arrays T (a_0..a_{T-1}). It is saved as ONE ``.npz``
-file with a JSON ``meta`` entry (format, version, env id, source, seed).
+file with a JSON ``meta`` entry (format, version, env id, source, seed). What the
+viewer computes from a recording (hindsight markers, goal grid, what-if rollouts)
+lives in her_lab.viewer.analysis.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import zipfile
 from collections.abc import Callable
@@ -21,12 +21,14 @@ import gymnasium as gym
 import numpy as np
 
 from her_lab._version import __version__
-from her_lab.her import GoalStrategy, RewardFn, candidate_goals
 from her_lab.rollout import uniform_random_policy, zero_policy
 from her_lab.runs import atomic_file
 
 FORMAT = "her_lab.recording"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
+# Version 1 named the MuJoCo actuator activation ``act`` (now ``mj_act``); it still loads.
+_READABLE_VERSIONS = (1, 2)
+_RENAMED_IN_V2 = {"act": "mj_act"}
 
 Policy = Callable[[np.ndarray, np.ndarray], np.ndarray]
 """(obs (B, obs_dim), goal (B, goal_dim)) -> actions (B, act_dim)."""
@@ -39,13 +41,15 @@ class RecordingError(ValueError):
 
 
 class GoalAgentLike(Protocol):
+    """What recording and the viewer need of an agent: actions and Q values, batched."""
+
     def act(self, obs: np.ndarray, goal: np.ndarray) -> np.ndarray: ...
 
     def q_value(self, obs: np.ndarray, goal: np.ndarray, act: np.ndarray | None = None) -> np.ndarray: ...
 
 
 # Arrays saved in the .npz, with the number of leading (episode, step) axes.
-_STATE_ARRAYS = ("qpos", "qvel", "act", "mocap_pos", "mocap_quat", "time", "sim_state",
+_STATE_ARRAYS = ("qpos", "qvel", "mj_act", "mocap_pos", "mocap_quat", "time", "sim_state",
                  "obs", "achieved_goal", "desired_goal", "grip_pos")
 _STEP_ARRAYS = ("actions", "rewards", "success", "q_values")
 
@@ -54,8 +58,8 @@ _STEP_ARRAYS = ("actions", "rewards", "success", "q_values")
 class Recording:
     """E recorded episodes of T steps (shapes below use E, T and the model sizes).
 
-    States (T+1 per episode): ``qpos`` (E, T+1, nq), ``qvel`` (E, T+1, nv), ``act``
-    (E, T+1, na), ``mocap_pos`` (E, T+1, nmocap, 3), ``mocap_quat`` (E, T+1, nmocap, 4),
+    States (T+1 per episode): ``qpos`` (E, T+1, nq), ``qvel`` (E, T+1, nv), ``mj_act``
+    (E, T+1, na) (MuJoCo's actuator activation ``data.act``; not the policy's actions), ``mocap_pos`` (E, T+1, nmocap, 3), ``mocap_quat`` (E, T+1, nmocap, 4),
     ``time`` (E, T+1), ``sim_state`` (E, T+1, nstate): the full mjSTATE_INTEGRATION
     vector (it adds the solver warm start and ctrl, needed to continue exactly),
     ``obs`` (E, T+1, obs_dim), ``achieved_goal`` / ``desired_goal`` (E, T+1, goal_dim),
@@ -70,7 +74,7 @@ class Recording:
     seed: int
     qpos: np.ndarray
     qvel: np.ndarray
-    act: np.ndarray
+    mj_act: np.ndarray
     mocap_pos: np.ndarray
     mocap_quat: np.ndarray
     time: np.ndarray
@@ -168,7 +172,9 @@ class Recording:
         try:
             with npz:
                 meta = _read_meta(npz, path)
-                arrays = {name: npz[name] for name in _STATE_ARRAYS + _STEP_ARRAYS if name in npz.files}
+                renamed = _RENAMED_IN_V2 if meta["format_version"] == 1 else {}
+                arrays = {renamed.get(key, key): npz[key] for key in npz.files
+                          if renamed.get(key, key) in _STATE_ARRAYS + _STEP_ARRAYS}
         except RecordingError:
             raise
         except (zipfile.BadZipFile, OSError, EOFError, ValueError) as err:
@@ -192,9 +198,10 @@ def _read_meta(npz: Any, path: Path) -> dict[str, Any]:
         raise RecordingError(f"{path}: the 'meta' entry is not JSON; not a her_lab recording") from err
     if not isinstance(meta, dict) or meta.get("format") != FORMAT:
         raise RecordingError(f"{path} is an .npz file but not a her_lab recording (its meta has no format {FORMAT!r})")
-    if meta.get("format_version") != FORMAT_VERSION:
+    if meta.get("format_version") not in _READABLE_VERSIONS:
         raise RecordingError(f"{path} has recording format {meta.get('format_version')}, this her_lab reads "
-                             f"{FORMAT_VERSION}; record it again or use her_lab {meta.get('her_lab_version')}")
+                             f"{', '.join(map(str, _READABLE_VERSIONS))}; record it again or use her_lab "
+                             f"{meta.get('her_lab_version')}")
     return meta
 
 
@@ -248,7 +255,7 @@ def _snapshot(env: gym.Env) -> dict[str, np.ndarray]:
     state = np.empty(sim_state_size(model))
     mujoco.mj_getState(model, data, state, int(mujoco.mjtState.mjSTATE_INTEGRATION))
     obs = u._get_obs()
-    return {"qpos": data.qpos.copy(), "qvel": data.qvel.copy(), "act": data.act.copy(),
+    return {"qpos": data.qpos.copy(), "qvel": data.qvel.copy(), "mj_act": data.act.copy(),
             "mocap_pos": data.mocap_pos.copy(), "mocap_quat": data.mocap_quat.copy(),
             "time": np.float64(data.time), "sim_state": state, "obs": obs["observation"].copy(),
             "achieved_goal": obs["achieved_goal"].copy(), "desired_goal": obs["desired_goal"].copy(),
@@ -317,7 +324,7 @@ def restore_state(env: gym.Env, recording: Recording, episode: int, step: int) -
     """Put ``env``'s MuJoCo state (and its desired goal) at ``step`` of ``episode``.
 
     Uses the full integration state when its size fits the model, else qpos, qvel,
-    act, mocap pose and time; then mj_forward.
+    mj_act, mocap pose and time; then mj_forward.
     """
     import mujoco
 
@@ -345,125 +352,8 @@ def _set_named_state(data: Any, rec: Recording, e: int, step: int) -> None:
     data.qpos[:] = rec.qpos[e, step]
     data.qvel[:] = rec.qvel[e, step]
     if data.act.size:
-        data.act[:] = rec.act[e, step]
+        data.act[:] = rec.mj_act[e, step]
     if data.mocap_pos.size:
         data.mocap_pos[:] = rec.mocap_pos[e, step]
         data.mocap_quat[:] = rec.mocap_quat[e, step]
     data.time = float(rec.time[e, step])
-
-
-# ---------------------------------------------------------------------- viewer logic
-@dataclass
-class HindsightMarkers:
-    """The k hindsight goals of one transition: goals (k, goal_dim), source_steps (k,),
-    rewards (k,) = r(ag_{t+1}, g') (0 reached, -1 not)."""
-
-    strategy: str
-    goals: np.ndarray
-    source_steps: np.ndarray
-    rewards: np.ndarray
-
-
-def hindsight_markers(recording: Recording, episode: int, t: int, strategy: GoalStrategy | str, k: int,
-                      rng: np.random.Generator, reward_fn: RewardFn) -> HindsightMarkers:
-    """What ``strategy`` would relabel transition t with (her.candidate_goals, all the
-    recording's episodes as the ``random`` pool), with rewards recomputed by reward_fn.
-    Empty at t = T, the final state, which starts no transition."""
-    e = recording.episode(episode)
-    strategy = GoalStrategy.parse(strategy)
-    ag = recording.achieved_goal[e]
-    if t >= recording.horizon:
-        goals, steps = np.zeros((0, ag.shape[1])), np.zeros(0, dtype=np.int64)
-    else:
-        goals, steps = candidate_goals(ag, t, strategy, k, rng, other_episodes=recording.achieved_goal)
-    next_ag = np.repeat(ag[min(t + 1, recording.horizon)][None], len(goals), axis=0)
-    rewards = np.zeros(0, np.float32)
-    if len(goals):
-        rewards = np.asarray(reward_fn(next_ag, goals, None), dtype=np.float32).reshape(-1) + 0.0  # no -0
-    return HindsightMarkers(strategy.value, goals, steps, rewards)
-
-
-def goal_grid(recording: Recording, n: int = 8, margin: float = 0.15) -> np.ndarray:
-    """Candidate goals on an n x n x n//2 grid around the recording's goals and
-    achieved goals (the table area), shape (N, 3)."""
-    pts = np.concatenate([recording.achieved_goal.reshape(-1, 3), recording.desired_goal.reshape(-1, 3)])
-    lo, hi = pts.min(0) - margin, pts.max(0) + margin
-    lo[2] = max(lo[2], pts[:, 2].min() - 0.01)
-    hi[2] = max(hi[2], lo[2] + 0.3)
-    axes = [np.linspace(lo[i], hi[i], n if i < 2 else max(n // 2, 2)) for i in range(3)]
-    return np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
-
-
-@dataclass
-class WhatIf:
-    """A rollout from a recorded state toward another goal: grip_pos (n+1, 3),
-    achieved_goal (n+1, goal_dim), rewards (n,), success at the end."""
-
-    goal: np.ndarray
-    grip_pos: np.ndarray
-    achieved_goal: np.ndarray
-    rewards: np.ndarray
-    success: bool
-
-    def as_dict(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
-
-
-def rollout_from(env: gym.Env, recording: Recording, episode: int, step: int, goal: np.ndarray,
-                 policy: Policy, steps: int | None = None) -> WhatIf:
-    """Restore ``step`` of ``episode``, replace the goal by ``goal`` (goal_dim,) and run
-    ``policy`` for ``steps`` steps (default: the rest of the episode, a full T from the
-    last state). ``env`` must have been reset once."""
-    restore_state(env, recording, episode, step)
-    u = env.unwrapped
-    u.goal = np.asarray(goal, dtype=np.float64).copy()
-    n = steps if steps is not None else (recording.horizon - step or recording.horizon)
-    o = u._get_obs()
-    grip, ag, rewards, info = [_grip(u)], [o["achieved_goal"].copy()], [], {}
-    for _ in range(n):
-        a = np.asarray(policy(o["observation"][None], o["desired_goal"][None]))[0]
-        o, r, _term, _trunc, info = u.step(a)
-        grip.append(_grip(u))
-        ag.append(o["achieved_goal"].copy())
-        rewards.append(r)
-    success = bool(info.get("is_success", 0.0)) if n else \
-        bool(np.linalg.norm(ag[-1] - u.goal) < recording.distance_threshold)
-    return WhatIf(u.goal.copy(), np.stack(grip), np.stack(ag), np.asarray(rewards, dtype=np.float32), success)
-
-
-def _grip(u: Any) -> np.ndarray:
-    return u._utils.get_site_xpos(u.model, u.data, "robot0:grip").copy()
-
-
-@dataclass
-class AgentCallbacks:
-    """What the viewer asks of an agent, with no RL inside the viewer.
-
-    ``q_landscape(obs (obs_dim,), goals (N, goal_dim)) -> Q (N,)`` = Q(s, mu(s, g), g);
-    ``what_if(episode, step, goal (goal_dim,)) -> WhatIf``.
-    """
-
-    q_landscape: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None
-    what_if: Callable[[int, int, np.ndarray], WhatIf] | None = None
-
-
-def agent_callbacks(agent: GoalAgentLike, recording: Recording) -> AgentCallbacks:
-    """Q landscape and what-if rollouts of ``agent`` (one private env for rollouts)."""
-    import threading
-
-    from her_lab.envs import make_env
-
-    env_box: list[gym.Env] = []
-    lock = threading.Lock()
-
-    def q_landscape(obs: np.ndarray, goals: np.ndarray) -> np.ndarray:
-        return np.asarray(agent.q_value(np.repeat(obs[None], len(goals), 0), goals), dtype=np.float32)
-
-    def what_if(episode: int, step: int, goal: np.ndarray) -> WhatIf:
-        with lock:
-            if not env_box:
-                env_box.append(make_env(recording.env_id))
-                env_box[0].reset(seed=recording.seed)
-            return rollout_from(env_box[0], recording, episode, step, goal, agent.act)
-
-    return AgentCallbacks(q_landscape, what_if)

@@ -1,4 +1,5 @@
-"""Recordings: exact state restore, save/load, bad files, hindsight markers, rollouts."""
+"""Recordings: exact state restore, save/load, bad files; and what the viewer computes from
+them (viewer.analysis): hindsight markers, rollouts from a recorded state, agent callbacks."""
 
 from __future__ import annotations
 
@@ -13,17 +14,8 @@ import pytest
 
 from her_lab.envs import make_env
 from her_lab.her import GoalStrategy, candidate_goals
-from her_lab.record import (
-    FORMAT,
-    AgentCallbacks,
-    Recording,
-    RecordingError,
-    agent_callbacks,
-    hindsight_markers,
-    record_episodes,
-    restore_state,
-    rollout_from,
-)
+from her_lab.record import FORMAT, Recording, RecordingError, record_episodes, restore_state
+from her_lab.viewer.analysis import AgentCallbacks, agent_callbacks, hindsight_markers, rollout_from
 
 ENV_ID = "FetchPush-v4"
 
@@ -99,6 +91,21 @@ def test_save_load_round_trip(rec: Recording, tmp_path) -> None:
             assert a == b, f.name
     meta = json.loads(str(np.load(path)["meta"]))
     assert meta["format"] == FORMAT and meta["env_id"] == ENV_ID and meta["seed"] == 0
+
+
+def test_a_version_1_file_loads_with_act_as_mj_act(rec: Recording, tmp_path) -> None:
+    """Format 1 called MuJoCo's actuator activation ``act``; it loads as ``mj_act``."""
+    arrays = {name: getattr(rec, name) for name in ("qpos", "qvel", "mocap_pos", "mocap_quat", "time", "sim_state",
+                                                     "obs", "achieved_goal", "desired_goal", "grip_pos", "actions",
+                                                     "rewards", "success", "q_values")}
+    old = rec.mj_act + 1.0  # distinct values, to see they land in mj_act
+    np.savez(tmp_path / "v1.npz", meta=np.array(json.dumps(rec.metadata() | {"format_version": 1})), act=old,
+             **arrays)
+    back = Recording.load(tmp_path / "v1.npz")
+    np.testing.assert_array_equal(back.mj_act, old)
+    np.testing.assert_array_equal(back.actions, rec.actions)
+    assert "mj_act" in np.load(rec.save(tmp_path / "v2.npz")).files
+    assert json.loads(str(np.load(tmp_path / "v2.npz")["meta"]))["format_version"] == 2
 
 
 def test_load_errors_are_clear(rec: Recording, tmp_path) -> None:

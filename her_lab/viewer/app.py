@@ -3,7 +3,7 @@
 Panel: episode selector, play/pause, speed, step slider, the MuJoCo camera image and
 an episode plot (Q, distance, reward, cursor at the step); HER tab: hindsight goals
 per strategy (k selectable), Q landscape and the what-if goal. The viewer holds no RL
-logic: hindsight markers come from her_lab.record, Q and rollouts from callbacks.
+logic: hindsight markers come from viewer.analysis, Q and rollouts from callbacks.
 """
 
 from __future__ import annotations
@@ -17,17 +17,8 @@ from typing import Any
 import numpy as np
 
 from her_lab.her import RELABELLING_STRATEGIES
-from her_lab.record import (
-    AgentCallbacks,
-    GoalAgentLike,
-    Recording,
-    RecordingError,
-    WhatIf,
-    agent_callbacks,
-    goal_grid,
-    hindsight_markers,
-    restore_state,
-)
+from her_lab.record import GoalAgentLike, Recording, RecordingError, restore_state
+from her_lab.viewer.analysis import AgentCallbacks, WhatIf, agent_callbacks, goal_grid, hindsight_markers
 from her_lab.viewer.camera import OffscreenCamera
 from her_lab.viewer.plot import EpisodePlot
 

@@ -7,7 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
-from her_lab.record import Recording, hindsight_markers, restore_state
+from her_lab.record import Recording, restore_state
+from her_lab.viewer.analysis import hindsight_markers
 from her_lab.viewer.camera import OffscreenCamera
 
 HTML_BUDGET_BYTES = 3_000_000

@@ -9,7 +9,8 @@ from typing import Any
 
 import numpy as np
 
-from her_lab.record import HindsightMarkers, Recording, WhatIf, restore_state
+from her_lab.record import Recording, restore_state
+from her_lab.viewer.analysis import HindsightMarkers, WhatIf
 from her_lab.viewer.camera import FETCH_CAMERA
 
 GRIP_RGB = np.array([40, 170, 255])
