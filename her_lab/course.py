@@ -25,18 +25,23 @@ import functools
 import inspect
 import os
 import textwrap
-from collections.abc import Callable
+import time
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
+from matplotlib.figure import Figure
 from torch import nn
 
 from her_lab.buffers import EpisodeBuffer
-from her_lab.ddpg import critic_targets, soft_update
-from her_lab.her import GoalStrategy, hindsight_goal_indices, relabel_probability, sample_her_batch
+from her_lab.config import HERConfig
+from her_lab.ddpg import DDPG, critic_targets, soft_update
+from her_lab.goal_agent import GoalAgent
+from her_lab.her import GoalStrategy, HERBatch, hindsight_goal_indices, relabel_probability, sample_her_batch
 from her_lab.normalizer import Normalizer
+from her_lab.train_her import Sampler
 
 PACKAGE_ROOT = Path(__file__).resolve().parent.parent
 """The checkout her_lab was installed from (editable installs): where assets/ lives."""
@@ -237,6 +242,139 @@ def check_critic_targets(fn: Callable[..., Any], raise_on_fail: bool = False) ->
                    raise_on_fail)
 
 
+def _flat(net: nn.Module) -> torch.Tensor:
+    return torch.cat([p.detach().reshape(-1) for p in net.parameters()]).double()
+
+
+def _tiny_ddpg(seed: int) -> DDPG:
+    """A small Pendulum-sized DDPG (3 inputs, 1 action in [-2, 2]) whose targets differ from
+    the online networks, as they do after some training, and whose optimisers are plain SGD,
+    so that a parameter's change is proportional to its gradient and a wrong loss shows."""
+    from her_lab.networks import PaperActor, PaperCritic
+
+    low, high = torch.tensor([-2.0]), torch.tensor([2.0])
+
+    def nets(s: int) -> tuple[nn.Module, nn.Module]:
+        torch.manual_seed(s)
+        return PaperActor(3, low, high, (32, 24), final_init=0.3), PaperCritic(3, 1, (32, 24), final_init=0.3)
+
+    actor, critic = nets(seed)
+    ddpg = DDPG(actor, critic, actor_lr=1e-3, critic_lr=1e-3, gamma=0.9)
+    actor_target, critic_target = nets(seed + 1)
+    ddpg.actor_target.load_state_dict(actor_target.state_dict())
+    ddpg.critic_target.load_state_dict(critic_target.state_dict())
+    ddpg.actor_opt = torch.optim.SGD(ddpg.actor.parameters(), lr=0.05)
+    ddpg.critic_opt = torch.optim.SGD(ddpg.critic.parameters(), lr=0.05)
+    return ddpg
+
+
+def _pendulum_batch(g: torch.Generator, b: int = 64) -> dict[str, torch.Tensor]:
+    def states() -> torch.Tensor:
+        angle = (2 * torch.rand(b, generator=g) - 1) * torch.pi
+        return torch.stack([angle.cos(), angle.sin(), 8 * (2 * torch.rand(b, generator=g) - 1)], dim=1)
+
+    return {"obs": states(), "act": 4 * torch.rand(b, 1, generator=g) - 2, "rew": -16 * torch.rand(b, generator=g),
+            "next_obs": states(), "terminated": (torch.rand(b, generator=g) < 0.25).float()}
+
+
+def _scale_of(change: torch.Tensor, reference: torch.Tensor) -> float | None:
+    """c if change = c * reference (both parameter changes), else None."""
+    norm = float(reference.norm())
+    if norm == 0:
+        return None
+    c = float(change @ reference) / norm ** 2
+    return c if float((change - c * reference).norm()) <= 1e-3 * max(norm, float(change.norm())) else None
+
+
+def _ddpg_variant(before: DDPG, batch: dict[str, torch.Tensor], online_targets: bool = False,
+                  frozen_critic: bool = False, gamma: float | None = None, no_mask: bool = False) -> DDPG:
+    """her_lab's DDPG.update from ``before`` on altered inputs: what a typical mistake computes."""
+    alt = copy.deepcopy(before)
+    if online_targets:
+        alt.critic_target.load_state_dict(alt.critic.state_dict())
+        alt.actor_target.load_state_dict(alt.actor.state_dict())
+    if frozen_critic:
+        for group in alt.critic_opt.param_groups:
+            group["lr"] = 0.0
+    alt.gamma = alt.gamma if gamma is None else gamma
+    alt.update({k: v for k, v in batch.items() if k != "terminated" or not no_mask})
+    return alt
+
+
+@_graded
+def check_ddpg_update(fn: Callable[..., Any], raise_on_fail: bool = False) -> None:
+    """Compare ``fn(actor, critic, actor_target, critic_target, actor_opt, critic_opt, batch, gamma)``,
+    lines 12-14 of Figure 1.1, with ``her_lab.DDPG.update`` on the same networks and batches.
+
+    Three updates in a row on random Pendulum-like batches (some transitions terminal); the
+    optimisers are plain SGD, so every wrong gradient shows in the weights. On a mismatch
+    her_lab's update is run again on altered inputs (targets equal to the online networks,
+    gamma = 1, no terminal flags, a frozen critic) to name the likely mistake.
+    """
+    name = _name(fn)
+    g = torch.Generator().manual_seed(0)
+    theirs, ours = _tiny_ddpg(0), _tiny_ddpg(0)
+    for update in range(1, 4):
+        batch = _pendulum_batch(g)
+        before = copy.deepcopy(ours)
+        _, err = _call(fn, theirs.actor, theirs.critic, theirs.actor_target, theirs.critic_target, theirs.actor_opt,
+                       theirs.critic_opt, {k: v.clone() for k, v in batch.items()}, theirs.gamma)
+        if err:
+            return _report(False, f"{name}(actor, critic, actor_target, critic_target, actor_opt, critic_opt, batch, "
+                           f"gamma) raised {err}", raise_on_fail)
+        ours.update(batch)
+        where = f"after update {update}"
+        for net in ("actor_target", "critic_target"):
+            if not torch.equal(_flat(getattr(theirs, net)), _flat(getattr(before, net))):
+                return _report(False, f"{where}, {net} changed: lines 12-14 leave the targets alone (they move only "
+                               "in line 15, the soft update, which training calls separately)", raise_on_fail)
+
+        variant = functools.partial(_ddpg_variant, before, batch)
+        start_q, got_q, want_q = _flat(before.critic), _flat(theirs.critic), _flat(ours.critic)
+        if not torch.allclose(got_q, want_q, atol=1e-5):
+            scale = _scale_of(got_q - start_q, want_q - start_q)
+            hint = " The loss is L = 1/N sum_i (y_i - Q(s_i, a_i))^2 with y computed without gradient; then " \
+                "critic_opt.zero_grad(), L.backward(), critic_opt.step(). (If critic_opt.step() runs after the actor's " \
+                "backward too, the actor loss moves the critic.)"
+            if torch.equal(got_q, start_q):
+                hint = " The critic did not move: critic_opt.zero_grad(), loss.backward(), critic_opt.step()."
+            elif torch.allclose(got_q, _flat(variant(online_targets=True).critic), atol=1e-5):
+                hint = (" y was computed with the online networks: use the TARGET networks, "
+                        "critic_target(next_obs, actor_target(next_obs)).")
+            elif torch.allclose(got_q, _flat(variant(gamma=1.0).critic), atol=1e-5):
+                hint = " The discount gamma is missing from y."
+            elif torch.allclose(got_q, _flat(variant(no_mask=True).critic), atol=1e-5):
+                hint = " Terminal transitions bootstrap: multiply Q' by (1 - batch['terminated'])."
+            elif scale is not None and abs(scale - len(batch["rew"])) < 0.01 * len(batch["rew"]):
+                hint = " The step is N times too large: average the squared errors (mean), do not sum them."
+            elif scale is not None and abs(scale + 1) < 0.01:
+                hint = " The critic moved the wrong way: minimise (y - Q)^2, do not maximise it."
+            elif update > 1:
+                hint = (" The first update agreed: are the gradients reset before each backward "
+                        "(critic_opt.zero_grad())?" + hint)
+            diff = float((got_q - want_q).abs().max())
+            return _report(False, f"{where}, the critic differs from her_lab's DDPG.update by up to {diff:.3g}.{hint}",
+                           raise_on_fail)
+        start_mu, got_mu, want_mu = _flat(before.actor), _flat(theirs.actor), _flat(ours.actor)
+        if not torch.allclose(got_mu, want_mu, atol=1e-5):
+            scale = _scale_of(got_mu - start_mu, want_mu - start_mu)
+            hint = " The actor's loss is -1/N sum_i Q(s_i, mu(s_i)) on the UPDATED critic, then actor_opt.step()."
+            if torch.equal(got_mu, start_mu):
+                hint = (" The actor did not move: its loss must reach it through mu(s), -critic(obs, actor(obs)).mean() "
+                        "(not the buffer's actions), then actor_opt.zero_grad(), backward(), actor_opt.step().")
+            elif scale is not None and abs(scale + 1) < 0.01:
+                hint = " The actor moved the wrong way: minimise -Q(s, mu(s)) (gradient ASCENT on Q)."
+            elif torch.allclose(got_mu, _flat(variant(frozen_critic=True).actor), atol=1e-5):
+                hint = " The actor step used the critic from before its update: update the critic first, then the actor."
+            elif update > 1:
+                hint = " The first update agreed: are the gradients reset before each backward (actor_opt.zero_grad())?"
+            diff = float((got_mu - want_mu).abs().max())
+            return _report(False, f"{where}, the actor differs from her_lab's DDPG.update by up to {diff:.3g}.{hint}",
+                           raise_on_fail)
+    return _report(True, f"{name} agrees with her_lab's DDPG.update: critic and actor after 3 updates (terminal "
+                   "transitions included, targets untouched).", raise_on_fail)
+
+
 @_graded
 def check_clipped_targets(fn: Callable[[torch.Tensor, torch.Tensor, float], Any],
                           raise_on_fail: bool = False) -> None:
@@ -413,6 +551,97 @@ def _field(batch: Any, key: str) -> np.ndarray | None:
     return None if value is None else _to_numpy(value)
 
 
+def _fetch_reward(env_id: str) -> Any:
+    """The env's own compute_reward (batched), from a throwaway env."""
+    from her_lab.envs import make_env, reward_function
+
+    env = make_env(env_id)
+    reward_fn = reward_function(env)
+    env.close()
+    return reward_fn
+
+
+class _Sampled:
+    """A learner's minibatch, checked against the buffer it was drawn from: where each
+    sample's goal came from (``src_ep``, ``src_step``: -1 where it is no stored achieved
+    goal) and whether it is the original goal."""
+
+    KEYS = ("obs", "goal", "next_obs", "reward", "episode", "t")
+
+    def __init__(self, batch: Any, buffer: EpisodeBuffer, b: int, who: str):
+        self.buffer, self.b, self.who = buffer, b, who
+        self.fields = {key: _field(batch, key) for key in self.KEYS}
+
+    def problem(self) -> str | None:
+        """What is wrong with the batch's layout or its transitions, or None."""
+        buffer, b, T = self.buffer, self.b, self.buffer.horizon
+        missing = [key for key, value in self.fields.items() if value is None]
+        if missing:
+            return (f"{self.who} returned a batch without {missing}: return a HERBatch (or a dict) with obs, goal, "
+                    "next_obs, reward, episode and t")
+        self.ep, self.t = self.fields["episode"].astype(np.int64), self.fields["t"].astype(np.int64)
+        self.goal = self.fields["goal"]
+        self.reward = self.fields["reward"].astype(np.float64).reshape(-1)
+        if self.ep.shape != (b,) or self.t.shape != (b,) or self.goal.shape != (b, 3) or self.reward.shape != (b,):
+            return (f"{self.who} returned episode {self.ep.shape}, t {self.t.shape}, goal {self.goal.shape}, reward "
+                    f"{self.reward.shape} for batch_size={b}; expected ({b},), ({b},), ({b}, 3), ({b},)")
+        if ((self.ep < 0) | (self.ep >= buffer.n_episodes)).any():
+            return f"some episode indices are outside [0, {buffer.n_episodes - 1}]"
+        if ((self.t < 0) | (self.t >= T)).any():
+            return (f"some transition indices t are outside [0, T-1] = [0, {T - 1}]; t = T is the final state, which "
+                    "starts no transition")
+        ep, t = self.ep, self.t
+        if not np.allclose(self.fields["obs"], buffer.obs[ep, t]):
+            return "obs is not s_t of the sampled (episode, t): take buffer.obs[episode, t]"
+        if not np.allclose(self.fields["next_obs"], buffer.obs[ep, t + 1]):
+            return "next_obs is not s_{t+1} of the sampled (episode, t): take buffer.obs[episode, t + 1]"
+        self.original = np.all(self.goal == buffer.g[ep, t], axis=-1)
+        # every stored number is distinct: an exact match names the achieved goal a goal was copied from
+        flat = buffer.ag[:buffer.n_episodes].reshape(-1, 3)
+        index = {row.tobytes(): i for i, row in enumerate(flat)}
+        where = np.array([index.get(row.tobytes(), -1) for row in self.goal.astype(flat.dtype)], dtype=np.int64)
+        self.src_ep = np.where(where >= 0, where // (T + 1), -1)
+        self.src_step = np.where(where >= 0, where % (T + 1), -1)
+        self.relabelled = ~self.original
+        return None
+
+    def reward_problem(self, reward_fn: Any) -> str | None:
+        """Rewards that are not compute_reward(ag_{t+1}, goal), with the likely reason."""
+        buffer, ep, t, goal, reward = self.buffer, self.ep, self.t, self.goal, self.reward
+        want = np.asarray(reward_fn(buffer.ag[ep, t + 1], goal, None), dtype=np.float64)
+        wrong = ~np.isclose(reward, want)
+        if not wrong.any():
+            return None
+        hint = ""
+        if np.allclose(reward, np.asarray(reward_fn(buffer.ag[ep, t], goal, None))):
+            hint = (" They are r(ag_t, g'): the reward of transition t is read off the NEXT achieved goal ag_{t+1}, "
+                    "the state its action produced.")
+        elif np.allclose(reward, np.asarray(reward_fn(buffer.ag[ep, t + 1], buffer.g[ep, t], None))):
+            hint = " They are the rewards of the ORIGINAL goal: recompute them after relabelling, with the new goal."
+        elif np.allclose(reward, -want - 1):
+            hint = " 0 and -1 are swapped."
+        return f"{int(wrong.sum())} of {self.b} rewards differ from compute_reward(ag_{{t+1}}, goal).{hint}"
+
+    def shares(self) -> dict[str, float]:
+        """The statistics two correct samplers of one strategy share (up to sampling noise)."""
+        T, rel = self.buffer.horizon, self.relabelled
+        own = rel & (self.src_ep == self.ep)
+        return {
+            "the share of relabelled goals": float(rel.mean()),
+            "the share of goals from the same episode": float(own.mean()),
+            "the share with j = T": float((own & (self.src_step == T)).mean()),
+            "the share with j <= t": float((own & (self.src_step <= self.t)).mean()),
+            "the share with j = t+1": float((own & (self.src_step == self.t + 1)).mean()),
+            "the share of reward 0": float((self.reward == 0).mean()),
+        }
+
+
+def _shares_of(batch: HERBatch, buffer: EpisodeBuffer) -> dict[str, float]:
+    sampled = _Sampled(batch, buffer, len(batch.t), "sample_her_batch")
+    assert sampled.problem() is None
+    return sampled.shares()
+
+
 @_graded
 def check_her_batch(fn: Callable[..., Any], env_id: str = "FetchPush-v4", raise_on_fail: bool = False) -> None:
     """Check ``fn(buffer, batch_size, k, reward_fn, rng)``, a ``future`` relabelling sampler
@@ -425,51 +654,25 @@ def check_her_batch(fn: Callable[..., Any], env_id: str = "FetchPush-v4", raise_
     compute_reward(ag_{t+1}, goal). Then the shares (relabelled, j = t+1, reward 0) are
     compared with her_lab's ``sample_her_batch`` on the same buffer.
     """
-    from her_lab.envs import make_env, reward_function
-
     name = _name(fn)
-    env = make_env(env_id)
-    reward_fn = reward_function(env)
-    env.close()
+    reward_fn = _fetch_reward(env_id)
     buffer = _random_walk_buffer(np.random.default_rng(0))
     T, b, k = buffer.horizon, 20_000, 4
     batch, err = _call(fn, buffer, b, k, reward_fn, np.random.default_rng(1))
     if err:
         return _report(False, f"{name}(buffer, batch_size, k, reward_fn, rng) raised {err}", raise_on_fail)
-    fields = {key: _field(batch, key) for key in ("obs", "goal", "next_obs", "reward", "episode", "t")}
-    missing = [key for key, value in fields.items() if value is None]
-    if missing:
-        return _report(False, f"{name} returned a batch without {missing}: return a HERBatch (or a dict) with "
-                       "obs, goal, next_obs, reward, episode and t", raise_on_fail)
-    ep, t = fields["episode"].astype(np.int64), fields["t"].astype(np.int64)
-    goal, reward = fields["goal"], fields["reward"].astype(np.float64).reshape(-1)
-    if ep.shape != (b,) or t.shape != (b,) or goal.shape != (b, 3) or reward.shape != (b,):
-        return _report(False, f"{name} returned episode {ep.shape}, t {t.shape}, goal {goal.shape}, reward "
-                       f"{reward.shape} for batch_size={b}; expected ({b},), ({b},), ({b}, 3), ({b},)", raise_on_fail)
-    if ((ep < 0) | (ep >= buffer.n_episodes)).any():
-        return _report(False, f"some episode indices are outside [0, {buffer.n_episodes - 1}]", raise_on_fail)
-    if ((t < 0) | (t >= T)).any():
-        return _report(False, f"some transition indices t are outside [0, T-1] = [0, {T - 1}]; t = T is the final "
-                       "state, which starts no transition", raise_on_fail)
-    if not np.allclose(fields["obs"], buffer.obs[ep, t]):
-        return _report(False, "obs is not s_t of the sampled (episode, t): take buffer.obs[episode, t]", raise_on_fail)
-    if not np.allclose(fields["next_obs"], buffer.obs[ep, t + 1]):
-        return _report(False, "next_obs is not s_{t+1} of the sampled (episode, t): take buffer.obs[episode, t + 1]",
-                       raise_on_fail)
-    original = np.all(goal == buffer.g[ep, t], axis=-1)
-    match = np.all(buffer.ag[ep] == goal[:, None].astype(buffer.ag.dtype), axis=-1)  # (B, T+1): goal == ag_j?
-    from_episode = match.any(axis=1)
-    j = match.argmax(axis=1)
-    stray = ~original & ~from_episode
+    s = _Sampled(batch, buffer, b, name)
+    problem = s.problem()
+    if problem:
+        return _report(False, problem, raise_on_fail)
+    t, j, relabelled = s.t, s.src_step, s.relabelled
+    stray = relabelled & (s.src_ep != s.ep)
     if stray.any():
-        some = goal[stray][:200, None].astype(buffer.ag.dtype)
-        elsewhere = np.all(buffer.ag.reshape(1, -1, 3) == some, axis=-1).any(axis=1)
         hint = (" They are achieved goals of OTHER episodes: that is the 'random' strategy; 'future' takes them from "
-                "the transition's own episode." if elsewhere.all() else
+                "the transition's own episode." if (s.src_ep[stray] >= 0).all() else
                 " A goal must be copied from buffer.ag[episode, j] (or be the original buffer.g[episode, t]).")
         return _report(False, f"{int(stray.sum())} of {b} goals are neither the original goal nor an achieved goal of "
                        f"the same episode.{hint}", raise_on_fail)
-    relabelled = ~original
     if (relabelled & (j < t)).any():
         return _report(False, "some hindsight goals come from BEFORE the transition (j < t): 'future' goals are the "
                        "achieved goals after it, j in [t+1, T].", raise_on_fail)
@@ -482,37 +685,119 @@ def check_her_batch(fn: Callable[..., Any], env_id: str = "FetchPush-v4", raise_
             if abs(share - 1.0 / (1.0 + k)) < 0.02 else ""
         return _report(False, f"{share:.3f} of the goals are relabelled, expected 1 - 1/(1+k) = {expected:.3f} for "
                        f"k={k}.{hint}", raise_on_fail)
-    want = np.asarray(reward_fn(buffer.ag[ep, t + 1], goal, None), dtype=np.float64)
-    wrong = ~np.isclose(reward, want)
-    if wrong.any():
-        hint = ""
-        if np.allclose(reward, np.asarray(reward_fn(buffer.ag[ep, t], goal, None))):
-            hint = (" They are r(ag_t, g'): the reward of transition t is read off the NEXT achieved goal ag_{t+1}, "
-                    "the state its action produced.")
-        elif np.allclose(reward, np.asarray(reward_fn(buffer.ag[ep, t + 1], buffer.g[ep, t], None))):
-            hint = " They are the rewards of the ORIGINAL goal: recompute them after relabelling, with the new goal."
-        elif np.allclose(reward, -want - 1):
-            hint = " 0 and -1 are swapped."
-        return _report(False, f"{int(wrong.sum())} of {b} rewards differ from compute_reward(ag_{{t+1}}, goal).{hint}",
-                       raise_on_fail)
+    problem = s.reward_problem(reward_fn)
+    if problem:
+        return _report(False, problem, raise_on_fail)
     ref = sample_her_batch(buffer, b, GoalStrategy.FUTURE, k, reward_fn, np.random.default_rng(2))
-    ref_relabelled = ref.relabelled
-    ref_u = ((ref.goal_step - ref.t - 1) / (T - ref.t))[ref_relabelled]
+    ref_u = ((ref.goal_step - ref.t - 1) / (T - ref.t))[ref.relabelled]
     u = ((j - t - 1) / (T - t))[relabelled]
-    stats = {
-        "the share with j = t+1": (float((relabelled & (j == t + 1)).mean()),
-                                   float((ref_relabelled & (ref.goal_step == ref.t + 1)).mean()), 0.01),
-        "the share with j = T": (float((relabelled & (j == T)).mean()),
-                                 float((ref_relabelled & (ref.goal_step == T)).mean()), 0.01),
-        "the mean of (j - t - 1) / (T - t)": (float(u.mean()), float(ref_u.mean()), 0.02),
-        "the share of reward 0": (float((reward == 0).mean()), float((ref.reward == 0).mean()), 0.02),
-    }
-    for label, (theirs, ours, tol) in stats.items():
-        if abs(theirs - ours) > tol:
-            return _report(False, f"{label} is {theirs:.3f}; her_lab.sample_her_batch('future') gives {ours:.3f}: draw j "
-                           "uniformly from [t+1, T] for every transition.", raise_on_fail)
+    theirs, ours = s.shares(), _shares_of(ref, buffer)
+    for label, tol in (("the share with j = t+1", 0.01), ("the share with j = T", 0.01), ("the share of reward 0", 0.02)):
+        if abs(theirs[label] - ours[label]) > tol:
+            return _report(False, f"{label} is {theirs[label]:.3f}; her_lab.sample_her_batch('future') gives "
+                           f"{ours[label]:.3f}: draw j uniformly from [t+1, T] for every transition.", raise_on_fail)
+    if abs(float(u.mean()) - float(ref_u.mean())) > 0.02:
+        return _report(False, f"the mean of (j - t - 1) / (T - t) is {u.mean():.3f}; her_lab.sample_her_batch('future') "
+                       f"gives {ref_u.mean():.3f}: draw j uniformly from [t+1, T] for every transition.", raise_on_fail)
     return _report(True, f"{name} relabels like her_lab.sample_her_batch('future'): goals from [t+1, T] of the same "
                    f"episode, {share:.2f} relabelled, rewards r(ag_{{t+1}}, g') ({b} samples).", raise_on_fail)
+
+
+_WHERE_GOALS_COME_FROM = {
+    "final": "ag_T of the transition's own episode",
+    "future": "ag_j of the same episode, j uniform in [t+1, T]",
+    "episode": "ag_j of the same episode, j uniform in [0, T]",
+    "random": "ag_j of a uniformly drawn stored episode, j uniform in [0, T]",
+    "none": "nowhere: every sample keeps its original goal",
+}
+
+
+@_graded
+def check_relabel_batch(fn: Callable[..., Any], env_id: str = "FetchReach-v4", raise_on_fail: bool = False) -> None:
+    """Check ``fn(buffer, batch_size, strategy, k, reward_fn, rng)``, a relabelling sampler for
+    every strategy (final, future, episode, random, none), against
+    ``her_lab.sample_her_batch`` with the same arguments.
+
+    Per sample it checks what must hold (s_t and s_{t+1} of one transition, each goal the
+    original or a stored achieved goal, rewards compute_reward(ag_{t+1}, goal)); per strategy
+    it compares the shares that any correct sampler reproduces: relabelled, from the same
+    episode, j = T, j <= t, j = t+1, reward 0.
+    """
+    name = _name(fn)
+    reward_fn = _fetch_reward(env_id)
+    buffer = _random_walk_buffer(np.random.default_rng(0))
+    b = 20_000
+    for trial, (strategy, k) in enumerate([("future", 4), ("final", 4), ("episode", 2), ("random", 4), ("none", 4),
+                                           ("future", 1)]):
+        call = f"{name}(buffer, {b}, {strategy!r}, k={k}, reward_fn, rng)"
+        batch, err = _call(fn, buffer, b, strategy, k, reward_fn, np.random.default_rng(10 + trial))
+        if err:
+            return _report(False, f"{call} raised {err}", raise_on_fail)
+        s = _Sampled(batch, buffer, b, call)
+        problem = s.problem() or s.reward_problem(reward_fn)
+        if problem:
+            return _report(False, f"strategy {strategy!r}: {problem}", raise_on_fail)
+        if (s.relabelled & (s.src_ep < 0)).any():
+            return _report(False, f"strategy {strategy!r}: some goals are neither the original goal buffer.g[episode, t] "
+                           "nor a stored achieved goal buffer.ag[e, j]", raise_on_fail)
+        ref = sample_her_batch(buffer, b, strategy, k, reward_fn, np.random.default_rng(100 + trial))
+        theirs, ours = s.shares(), _shares_of(ref, buffer)
+        for label in theirs:
+            if abs(theirs[label] - ours[label]) <= 0.02:
+                continue
+            hint = f" For {strategy!r} the goals are {_WHERE_GOALS_COME_FROM[strategy]}"
+            if label == "the share of relabelled goals":
+                hint += f", a share 1 - 1/(1+k) = {relabel_probability(strategy, k):.3f} of the samples"
+                if strategy == "none":
+                    hint = " Strategy 'none' never relabels (k does not matter)"
+                elif abs(theirs[label] - 1.0 / (1.0 + k)) < 0.02:
+                    hint += " (yours look swapped: KEEP the original goal with probability 1/(1+k))"
+            return _report(False, f"strategy {strategy!r}, k={k}: {label} is {theirs[label]:.3f}; "
+                           f"her_lab.sample_her_batch gives {ours[label]:.3f}.{hint}.", raise_on_fail)
+    return _report(True, f"{name} relabels like her_lab.sample_her_batch for final, future, episode, random and none "
+                   f"(shares within 0.02 over {b} samples each; rewards r(ag_{{t+1}}, g')).", raise_on_fail)
+
+
+@_graded
+def check_strategy_sampler(fn: Callable[[EpisodeBuffer, int, np.random.Generator], Any], env_id: str = "FetchReach-v4",
+                           raise_on_fail: bool = False) -> None:
+    """Check ``fn(buffer, batch_size, rng) -> HERBatch``, a sampler of one's own design that
+    ``train_her(..., sampler=fn)`` can train with: the goals are the designer's choice, but
+    every sample must be a real transition (s_t, a_t, s_{t+1}) and its reward
+    compute_reward(ag_{t+1}, goal). The PASS line describes where the goals come from."""
+    name = _name(fn)
+    reward_fn = _fetch_reward(env_id)
+    buffer = _random_walk_buffer(np.random.default_rng(0))
+    b = 5_000
+    batch, err = _call(fn, buffer, b, np.random.default_rng(1))
+    if err:
+        return _report(False, f"{name}(buffer, batch_size, rng) raised {err}", raise_on_fail)
+    if not isinstance(batch, HERBatch):
+        return _report(False, f"{name} returned a {type(batch).__name__}: return a her_lab.her.HERBatch, the type "
+                       "train_her's updates read (build one with HERBatch(obs=..., act=..., ...))", raise_on_fail)
+    s = _Sampled(batch, buffer, b, name)
+    problem = s.problem() or s.reward_problem(reward_fn)
+    if problem:
+        return _report(False, problem, raise_on_fail)
+    ep, t = s.ep, s.t
+    if not np.allclose(_to_numpy(batch.act), buffer.act[ep, t]):
+        return _report(False, "act is not a_t of the sampled (episode, t): take buffer.act[episode, t]", raise_on_fail)
+    if not np.allclose(_to_numpy(batch.next_ag), buffer.ag[ep, t + 1]):
+        return _report(False, "next_ag is not ag_{t+1} of the sampled (episode, t): take buffer.ag[episode, t + 1]",
+                       raise_on_fail)
+    if not np.isfinite(s.goal).all():
+        return _report(False, "some goals are NaN or inf", raise_on_fail)
+    if not s.relabelled.any():
+        return _report(False, "no goal is relabelled: that is the strategy 'none', no hindsight at all", raise_on_fail)
+    shares = s.shares()
+    own = s.relabelled & (s.src_ep == ep)
+    later = float((own & (s.src_step > t)).mean())
+    other = float((s.relabelled & (s.src_ep >= 0) & (s.src_ep != ep)).mean())
+    new = float((s.relabelled & (s.src_ep < 0)).mean())
+    return _report(True, f"{name} returns valid minibatches: {shares['the share of relabelled goals']:.2f} relabelled "
+                   f"({later:.2f} from later in the same episode, {other:.2f} from other episodes, {new:.2f} not a "
+                   f"stored achieved goal), reward 0 in {shares['the share of reward 0']:.2f} ({b} samples).",
+                   raise_on_fail)
 
 
 @_graded
@@ -558,7 +843,369 @@ def check_normalize(fn: Callable[[np.ndarray, np.ndarray, float, float], Any], r
                    raise_on_fail)
 
 
+
+# ----------------------------------------------------------------------------- the goal agent and the cycle
+def _small_goal_agent(seed: int, **changes: Any) -> GoalAgent:
+    """A GoalAgent for 6-number observations (``_random_walk_buffer``'s) with small networks."""
+    torch.manual_seed(seed)
+    cfg = HERConfig(hidden_sizes=(16, 16), torch_threads=1).replace(**changes)
+    return GoalAgent(cfg, obs_dim=6, goal_dim=3, act_low=-np.ones(4), act_high=np.ones(4))
+
+
+@_graded
+def check_goal_tensors(fn: Callable[[GoalAgent, HERBatch], Any], env_id: str = "FetchReach-v4",
+                       raise_on_fail: bool = False) -> None:
+    """Compare ``fn(agent, batch)`` with ``GoalAgent.tensors(batch)``: the minibatch as DDPG's
+    update takes it, a dict of float32 tensors obs = s_t || g and next_obs = s_{t+1} || g
+    (normalised), act = a_t, rew = r_t."""
+    name = _name(fn)
+    reward_fn = _fetch_reward(env_id)
+    buffer = _random_walk_buffer(np.random.default_rng(0))
+    agent = _small_goal_agent(0)
+    agent.update_normalizers(sample_her_batch(buffer, 5_000, "future", 4, reward_fn, np.random.default_rng(1)))
+    batch = sample_her_batch(buffer, 256, "future", 4, reward_fn, np.random.default_rng(2))
+    out, err = _call(fn, agent, copy.deepcopy(batch))
+    if err:
+        return _report(False, f"{name}(agent, batch) raised {err}", raise_on_fail)
+    want = agent.tensors(batch)
+    if not isinstance(out, dict) or set(want) - set(out):
+        got_keys = sorted(out) if isinstance(out, dict) else type(out).__name__
+        return _report(False, f"{name} returned {got_keys}: return a dict with the keys {sorted(want)} "
+                       "(the names DDPG.update reads)", raise_on_fail)
+    for key in ("obs", "act", "rew", "next_obs"):
+        if not isinstance(out[key], torch.Tensor):
+            return _report(False, f"{key} is a {type(out[key]).__name__}: DDPG.update takes torch tensors "
+                           "(torch.from_numpy)", raise_on_fail)
+        if out[key].dtype != torch.float32:
+            return _report(False, f"{key} is {out[key].dtype}: the networks' weights are float32, so are their inputs",
+                           raise_on_fail)
+    raw = {"s": batch.obs, "g": batch.goal, "s2": batch.next_obs}
+    normed = {"s": agent.o_norm.normalize(batch.obs), "g": agent.g_norm.normalize(batch.goal),
+              "s2": agent.o_norm.normalize(batch.next_obs)}
+    for key, halves in (("obs", ("s", "g")), ("next_obs", ("s2", "g"))):
+        got = out[key].numpy()
+        expected = want[key].numpy()
+        if got.shape != expected.shape:
+            hint = " Concatenate the goal to the state: s || g." if got.shape[-1] == batch.obs.shape[-1] else ""
+            return _report(False, f"{key} has shape {tuple(got.shape)}, expected {tuple(expected.shape)}.{hint}",
+                           raise_on_fail)
+        if np.allclose(got, expected, atol=1e-5):
+            continue
+        hint = ""
+        if np.allclose(got, np.concatenate([raw[h] for h in halves], axis=-1), atol=1e-5):
+            hint = " It is not normalised: states through agent.o_norm, goals through agent.g_norm."
+        elif np.allclose(got, np.concatenate([normed[h] for h in halves[::-1]], axis=-1), atol=1e-5):
+            hint = " The halves are swapped: the state first, then the goal (s || g), as the actor acts on."
+        elif key == "next_obs" and np.allclose(
+                got, np.concatenate([normed["s2"], agent.g_norm.normalize(batch.next_ag)], axis=-1), atol=1e-5):
+            hint = " The goal of s_{t+1} || g is the same g as in s_t || g, not the next achieved goal."
+        elif key == "next_obs" and np.allclose(got, want["obs"].numpy(), atol=1e-5):
+            hint = " next_obs must be s_{t+1} || g, built from batch.next_obs."
+        return _report(False, f"{key} differs from GoalAgent.tensors by up to {np.abs(got - expected).max():.3g}.{hint}",
+                       raise_on_fail)
+    for key in ("act", "rew"):
+        if out[key].shape != want[key].shape or not torch.allclose(out[key], want[key]):
+            return _report(False, f"{key} differs from GoalAgent.tensors: {key} is the batch's "
+                           f"{'act' if key == 'act' else 'reward'}, shape {tuple(want[key].shape)}", raise_on_fail)
+    if "terminated" in out:
+        return _report(False, "there is no 'terminated' key: Fetch episodes end by the time limit only, and a time "
+                       "limit is not terminal (notebook 1)", raise_on_fail)
+    return _report(True, f"{name} builds the minibatch like GoalAgent.tensors (s || g and s' || g normalised, "
+                   f"{len(batch.t)} samples).", raise_on_fail)
+
+
+def _cycle_setup() -> tuple[GoalAgent, HERConfig, Any, EpisodeBuffer, Any, np.random.Generator, int]:
+    """A small FetchReach learner after one cycle of her_lab's run_cycle (so the buffer and
+    the normalisers hold something), with in-process envs: 2 envs, 2 rounds per cycle."""
+    from her_lab.agents import goal_agent_for
+    from her_lab.config import her_preset
+    from her_lab.envs import make_vector_env
+    from her_lab.train_her import run_cycle
+
+    cfg = her_preset("FetchReach-v4").replace(hidden_sizes=(32, 32), batch_size=64, n_batches=4, episodes_per_cycle=4,
+                                              workers=1, envs_per_worker=2, torch_threads=1)
+    torch.manual_seed(0)
+    agent, dims, reward_fn = goal_agent_for(cfg, "FetchReach-v4", "cpu")
+    T = dims["horizon"]
+    buffer = EpisodeBuffer(dims["obs_dim"], dims["goal_dim"], dims["act_dim"], T, 40 * T)
+    envs = make_vector_env("FetchReach-v4", cfg.num_envs, seed=0, workers=1)
+    rng = np.random.default_rng(0)
+    run_cycle(agent, cfg, envs, buffer, reward_fn, rng, T, episode_seed=11)
+    return agent, cfg, envs, buffer, reward_fn, rng, T
+
+
+@_graded
+def check_cycle(fn: Callable[..., Any], raise_on_fail: bool = False) -> None:
+    """Compare ``fn(agent, cfg, envs, buffer, reward_fn, rng, horizon, episode_seed)``, one cycle of
+    Figure 1.2, with ``her_lab.train_her.run_cycle`` run from the same state with the same rng.
+
+    Both start from copies of a small FetchReach learner; the episodes, the replay buffer,
+    the normalisers, the update count, the networks and their targets must all agree.
+    Where they do not, the first thing that differs names the step to look at.
+    """
+    from her_lab.train_her import run_cycle
+
+    name = _name(fn)
+    agent, cfg, envs, buffer, reward_fn, rng, T = _cycle_setup()
+    try:
+        theirs, ours = copy.deepcopy(agent), copy.deepcopy(agent)
+        buf_theirs, buf_ours = copy.deepcopy(buffer), copy.deepcopy(buffer)
+        rng_theirs, rng_ours = copy.deepcopy(rng), copy.deepcopy(rng)
+        _, err = _call(fn, theirs, cfg, envs, buf_theirs, reward_fn, rng_theirs, T, 21)
+        if err:
+            return _report(False, f"{name}(agent, cfg, envs, buffer, reward_fn, rng, horizon, episode_seed) raised {err}",
+                           raise_on_fail)
+        run_cycle(ours, cfg, envs, buf_ours, reward_fn, rng_ours, T, 21)
+    finally:
+        envs.close()
+    n = cfg.episodes_per_cycle
+    new = buf_theirs.episodes_seen - buffer.episodes_seen
+    if new != n:
+        hint = " Store them: buffer.store(episodes)." if new == 0 else \
+            f" Collect cfg.episodes_per_cycle // cfg.num_envs = {n // cfg.num_envs} rounds of cfg.num_envs episodes."
+        return _report(False, f"{new} new episodes in the buffer, expected cfg.episodes_per_cycle = {n}.{hint}",
+                       raise_on_fail)
+    slots = (buffer.ptr + np.arange(n)) % buffer.max_episodes
+    if not all(np.allclose(getattr(buf_theirs, key)[slots], getattr(buf_ours, key)[slots])
+               for key in EpisodeBuffer.KEYS):
+        if not np.allclose(buf_theirs.obs[slots, 0], buf_ours.obs[slots, 0]):
+            hint = " They start elsewhere: reset round i with seed=episode_seed + 7 * i."
+        elif np.allclose(buf_theirs.act[slots], agent.act(buf_theirs.obs[slots, :T].reshape(-1, buf_theirs.obs.shape[-1]),
+                                                          buf_theirs.g[slots].reshape(-1, 3)).reshape(n, T, -1), atol=1e-5):
+            hint = " The actions are the actor's own: collect with the behaviour policy, agent.act(o, g, explore=True, rng=rng)."
+        else:
+            hint = (" Collect them first, with the behaviour policy agent.act(o, g, explore=True, rng=rng), before "
+                    "anything else draws from rng.")
+        return _report(False, f"the {n} new episodes differ from run_cycle's.{hint}", raise_on_fail)
+    for label, mine, want, old in (("observation", theirs.o_norm, ours.o_norm, agent.o_norm),
+                                   ("goal", theirs.g_norm, ours.g_norm, agent.g_norm)):
+        if mine.count == want.count and np.allclose(mine.sum, want.sum):
+            continue
+        if mine.count == old.count:
+            hint = " They were not updated: agent.update_normalizers(batch) with the new episodes."
+        elif mine.count != want.count:
+            hint = (f" They saw {mine.count - old.count} new samples, expected {want.count - old.count}: every transition "
+                    "of the new episodes once, sample_her_batch(buffer, len(slots) * horizon, ..., episodes=slots).")
+        elif label == "goal" and np.allclose(mine.sum, old.sum + buf_theirs.g[slots].sum(axis=(0, 1))):
+            hint = " They saw the original goals only: relabel the new episodes first, as the learner will see them."
+        else:
+            hint = (" Draw the batch for them right after storing: sample_her_batch(buffer, len(slots) * horizon, "
+                    "cfg.strategy, cfg.k, reward_fn, rng, slots).")
+        return _report(False, f"the {label} normaliser differs from run_cycle's.{hint}", raise_on_fail)
+    steps = theirs.ddpg.updates - agent.ddpg.updates
+    if steps != cfg.n_batches:
+        return _report(False, f"{steps} DDPG updates in the cycle, expected cfg.n_batches = {cfg.n_batches}: one "
+                       "agent.learn(batch) per minibatch", raise_on_fail)
+    polyak = cfg.polyak
+    for net in ("actor", "critic"):
+        target, start = _flat(getattr(theirs.ddpg, f"{net}_target")), _flat(getattr(agent.ddpg, f"{net}_target"))
+        online = _flat(getattr(theirs.ddpg, net))
+        if torch.equal(target, start):
+            return _report(False, f"the {net}'s target did not move: update the targets once, after the "
+                           "updates (agent.update_targets())", raise_on_fail)
+        if not torch.allclose(target, polyak * start + (1 - polyak) * online, atol=1e-5):
+            return _report(False, f"the {net}'s target is not polyak * old + (1 - polyak) * new: update the targets "
+                           "ONCE per cycle, after all n_batches updates, not after each one", raise_on_fail)
+    for net in ("actor", "critic"):
+        if not torch.allclose(_flat(getattr(theirs.ddpg, net)), _flat(getattr(ours.ddpg, net)), atol=1e-5):
+            return _report(False, f"the {net} differs from run_cycle's after the {steps} updates: sample each "
+                           "minibatch with sample_her_batch(buffer, cfg.batch_size, cfg.strategy, cfg.k, reward_fn, "
+                           "rng) and train on it with agent.learn(batch), after the normalisers are updated",
+                           raise_on_fail)
+    return _report(True, f"{name} runs a cycle like her_lab's run_cycle: {n} episodes with pi_b, stored, normalisers "
+                   f"updated, {steps} updates, the targets moved once.", raise_on_fail)
+
+
+# ----------------------------------------------------------------------------- comparing recipes over seeds
+@_graded
+def check_summary(fn: Callable[[Sequence[float]], Any], raise_on_fail: bool = False) -> None:
+    """Compare ``fn(values) -> (iqm, low, high)`` with ``her_lab.stats``: the interquartile mean
+    of the seeds' values and the 95% bootstrap confidence interval of that IQM.
+
+    The IQM must agree to 1e-9; the interval within 0.03 (a bootstrap of one's own, with
+    other random draws, lands that close with 10,000 resamples)."""
+    from her_lab import stats
+
+    name = _name(fn)
+    rng = np.random.default_rng(0)
+    cases = [rng.uniform(0.3, 1.0, size=5).round(2), np.array([0.9, 0.95, 0.2, 1.0, 0.85, 0.9]),
+             rng.uniform(0.0, 1.0, size=10).round(2), np.array([0.7, 0.75, 0.8])]
+    for values in cases:
+        out, err = _call(fn, values.tolist())
+        if err:
+            return _report(False, f"{name}(values) raised {err}", raise_on_fail)
+        try:
+            got_iqm, low, high = (float(x) for x in out)
+        except (TypeError, ValueError):
+            return _report(False, f"{name} returned {out!r}: return three numbers, (iqm, low, high)", raise_on_fail)
+        want = stats.iqm(values)
+        shown = ", ".join(f"{v:g}" for v in values)
+        if abs(got_iqm - want) > 1e-9:
+            hint = ""
+            if np.isclose(got_iqm, values.mean()):
+                hint = " That is the plain mean: the IQM first drops the lowest and highest quarter (stats.iqm)."
+            elif np.isclose(got_iqm, np.median(values)):
+                hint = " That is the median: the IQM is the MEAN of the middle half (stats.iqm)."
+            return _report(False, f"for the values [{shown}] the IQM is {got_iqm:.4f}, stats.iqm gives {want:.4f}.{hint}",
+                           raise_on_fail)
+        want_low, want_high = stats.bootstrap_ci(values)
+        if abs(low - want_low) > 0.03 or abs(high - want_high) > 0.03:
+            hint = ""
+            if np.allclose([low, high], np.percentile(values, [2.5, 97.5]), atol=1e-6):
+                hint = (" That is the spread of the values themselves: the interval is for the IQM, from resampling "
+                        "the seeds (stats.bootstrap_ci).")
+            elif low > high:
+                hint = " low and high are swapped."
+            return _report(False, f"for the values [{shown}] the interval is [{low:.3f}, {high:.3f}], "
+                           f"stats.bootstrap_ci gives [{want_low:.3f}, {want_high:.3f}].{hint}", raise_on_fail)
+    return _report(True, f"{name} gives the IQM and its 95% bootstrap interval like her_lab.stats ({len(cases)} sets "
+                   "of seeds).", raise_on_fail)
+
+
+_VERDICTS = ("mine", "baseline", "undecided")
+
+
+@_graded
+def check_verdict(fn: Callable[[tuple[float, float, float], tuple[float, float, float]], Any],
+                  raise_on_fail: bool = False) -> None:
+    """Check ``fn(mine, baseline) -> "mine" | "baseline" | "undecided"``, where each argument is
+    (iqm, low, high) over seeds: a recipe wins only where its interval lies wholly above
+    the other's; where the two intervals overlap, the seeds cannot tell them apart."""
+    name = _name(fn)
+    cases = [  # (mine, baseline, verdict, what the case shows)
+        ((0.9, 0.85, 0.95), (0.6, 0.5, 0.7), "mine", "intervals apart, mine above"),
+        ((0.5, 0.4, 0.6), (0.8, 0.7, 0.9), "baseline", "intervals apart, the baseline above"),
+        ((0.9, 0.6, 1.0), (0.7, 0.5, 0.8), "undecided", "a higher IQM, but the intervals overlap"),
+        ((0.6, 0.55, 0.65), (0.8, 0.3, 1.0), "undecided", "a lower IQM, inside a wide interval"),
+        ((0.8, 0.71, 0.9), (0.6, 0.5, 0.7), "mine", "intervals apart by 0.01"),
+        ((0.8, 0.8, 0.8), (0.8, 0.8, 0.8), "undecided", "equal"),
+    ]
+    for mine, baseline, want, what in cases:
+        out, err = _call(fn, mine, baseline)
+        if err:
+            return _report(False, f"{name}(mine, baseline) raised {err}", raise_on_fail)
+        if out not in _VERDICTS:
+            return _report(False, f"{name} returned {out!r}: return one of {', '.join(map(repr, _VERDICTS))}",
+                           raise_on_fail)
+        if out == want:
+            continue
+        hint = ""
+        if want == "undecided":
+            hint = (" Overlapping intervals mean the seeds cannot tell the two apart, whichever IQM is higher: "
+                    "a winner needs its low end above the other's high end.")
+        elif out != "undecided":
+            hint = " mine and baseline look swapped."
+        return _report(False, f"for mine = {mine} and baseline = {baseline} ({what}) the verdict is {want!r}, "
+                       f"{name} says {out!r}.{hint}", raise_on_fail)
+    return _report(True, f"{name} calls a winner only where the intervals do not overlap ({len(cases)} cases).",
+                   raise_on_fail)
+
+
+@_graded
+def check_predictions(fn: Callable[[], Any], variants: Sequence[str], raise_on_fail: bool = False) -> None:
+    """Check that ``fn()`` returns a prediction for every variant: a dict {variant: final test
+    success in [0, 1]}. Any numbers pass: a prediction is graded for being written down
+    before the run, not for being right."""
+    name = _name(fn)
+    out, err = _call(fn)
+    if err:
+        return _report(False, f"{name}() raised {err}", raise_on_fail)
+    if not isinstance(out, dict):
+        return _report(False, f"{name}() returned a {type(out).__name__}: return a dict {{variant: predicted "
+                       "success}}", raise_on_fail)
+    missing = [v for v in variants if v not in out or out[v] is None]
+    if missing:
+        return _report(False, f"no prediction for {', '.join(map(repr, missing))}: give every variant a number",
+                       raise_on_fail)
+    bad = [v for v in variants if not isinstance(out[v], int | float) or not 0.0 <= out[v] <= 1.0]
+    if bad:
+        return _report(False, f"the predictions for {', '.join(map(repr, bad))} are not success rates in [0, 1]",
+                       raise_on_fail)
+    said = ", ".join(f"{v} {out[v]:.2f}" for v in variants)
+    return _report(True, f"predictions written down before the run: {said}.", raise_on_fail)
+
+
+# ----------------------------------------------------------------------------- experiments
+Runs = dict[str, list[list[dict[str, Any]]]]
+"""Per variant, one list of metrics rows (train_her's, one per epoch) for each seed."""
+
+
+def run_variants(env_id: str, configs: dict[str, HERConfig], seeds: Sequence[int],
+                 samplers: dict[str, Sampler] | None = None) -> Runs:
+    """Train every (variant, seed) with ``train_her``, one run after the other, and return
+    each run's metrics rows. ``samplers`` gives a variant its own relabelling sampler
+    (``train_her(..., sampler=)``); a variant whose sampler is still an exercise stub is
+    skipped with a note, so a notebook runs before the exercise is done."""
+    from her_lab.train_her import train_her
+
+    runs: Runs = {}
+    for name, cfg in configs.items():
+        sampler = (samplers or {}).get(name)
+        for seed in seeds:
+            start = time.perf_counter()
+            try:
+                rows = train_her(env_id, cfg, seed=seed, progress=False, sampler=sampler).metrics
+            except NotImplementedError as stub:
+                print(f"{name}: skipped, its sampler {_name(sampler)} still raises NotImplementedError ({stub})")
+                break
+            runs.setdefault(name, []).append(rows)
+            curve = " ".join(f"{r['test_success']:.2f}" for r in rows)
+            print(f"{name:>18}, seed {seed}: test success by epoch {curve} ({rows[-1]['env_steps']:,} env steps, "
+                  f"{time.perf_counter() - start:.0f} s)", flush=True)
+    return runs
+
+
+def final_success(runs: Runs) -> dict[str, list[float]]:
+    """Each variant's last test success, one value per seed."""
+    return {name: [rows[-1]["test_success"] for rows in per_seed] for name, per_seed in runs.items()}
+
+
+def plot_variants(runs: Runs, title: str, dpi: int = 80) -> Figure:
+    """Left: each variant's median test success over env steps, with the band between its
+    lowest and highest seed. Right: each seed's final success (dots) and their IQM (bar)."""
+    from her_lab import stats
+
+    fig = Figure(figsize=(10, 3.4), dpi=dpi)
+    left, right = fig.subplots(1, 2, gridspec_kw={"width_ratios": [3, 2]})
+    finals = final_success(runs)
+    for i, (name, per_seed) in enumerate(runs.items()):
+        color = f"C{i}"
+        n = min(len(rows) for rows in per_seed)
+        steps = [r["env_steps"] for r in per_seed[0][:n]]
+        success = np.array([[r["test_success"] for r in rows[:n]] for rows in per_seed])
+        left.plot(steps, np.median(success, axis=0), marker="o", markersize=3, color=color, label=name)
+        left.fill_between(steps, success.min(axis=0), success.max(axis=0), color=color, alpha=0.15)
+        right.bar(i, stats.iqm(finals[name]), color=color, alpha=0.35)
+        right.scatter(np.full(len(finals[name]), i), finals[name], color=color, zorder=3, s=18)
+    left.set(xlabel="env steps", ylabel="test success", title=title, ylim=(-0.05, 1.05))
+    left.grid(alpha=0.3)
+    left.legend(fontsize=8, loc="lower right")
+    right.set_xticks(range(len(runs)), list(runs), rotation=20, fontsize=8)
+    right.set(ylabel="final test success", title="final: each seed (dots), IQM (bar)", ylim=(-0.05, 1.05))
+    right.grid(alpha=0.3, axis="y")
+    fig.tight_layout()
+    return fig
+
+
+def compare_with_predictions(predictions: Callable[[], dict[str, float]], runs: Runs) -> None:
+    """Print each variant's predicted final success beside the IQM and the seeds' values."""
+    from her_lab import stats
+
+    try:
+        guessed = predictions()
+    except NotImplementedError:
+        guessed = {}
+        print(f"({_name(predictions)} is not written yet: no predictions to compare)")
+    for name, values in final_success(runs).items():
+        mine = guessed.get(name)
+        said = "   -" if mine is None else f"{mine:4.2f}"
+        seeds = ", ".join(f"{v:.2f}" for v in values)
+        print(f"{name:>18}: predicted {said}, measured IQM {stats.iqm(values):.2f} (seeds: {seeds})")
+
+
 __all__ = [
-    "check_clipped_targets", "check_critic_targets", "check_future_strategy", "check_her_batch", "check_normalize",
-    "check_reward_function", "check_soft_update", "find_asset", "show_source",
+    "check_clipped_targets", "check_critic_targets", "check_cycle", "check_ddpg_update", "check_future_strategy",
+    "check_goal_tensors", "check_her_batch", "check_normalize", "check_predictions", "check_relabel_batch",
+    "check_reward_function", "check_soft_update", "check_strategy_sampler", "check_summary", "check_verdict",
+    "compare_with_predictions", "final_success", "find_asset", "plot_variants", "run_variants", "show_source",
 ]

@@ -8,12 +8,22 @@ that every check cell passes and every notebook runs end to end.
 
 from __future__ import annotations
 
+import functools
+from collections.abc import Sequence
+from dataclasses import fields
+from typing import Any
+
 import numpy as np
 import torch
 from torch import nn
 
+from her_lab import ddpg, stats
 from her_lab.buffers import EpisodeBuffer
+from her_lab.config import HERConfig
+from her_lab.envs import make_env, reward_function
+from her_lab.goal_agent import GoalAgent
 from her_lab.her import HERBatch, RewardFn, sample_her_batch
+from her_lab.rollout import collect_goal_episodes, concat_episodes
 
 
 @torch.no_grad()
@@ -50,3 +60,96 @@ def her_batch(buffer: EpisodeBuffer, batch_size: int, k: int, reward_fn: RewardF
               rng: np.random.Generator) -> HERBatch:
     # the corrected suspect is her_lab's own sampler: rewards from ag_{t+1}
     return sample_her_batch(buffer, batch_size, "future", k, reward_fn, rng)
+
+
+def ddpg_update(actor: nn.Module, critic: nn.Module, actor_target: nn.Module, critic_target: nn.Module,
+                actor_opt: torch.optim.Optimizer, critic_opt: torch.optim.Optimizer, batch: dict[str, torch.Tensor],
+                gamma: float) -> None:
+    obs, act, rew, next_obs = batch["obs"], batch["act"], batch["rew"], batch["next_obs"]
+    with torch.no_grad():  # line 12: y from the TARGET networks, no gradient
+        y = ddpg.critic_targets(rew, critic_target(next_obs, actor_target(next_obs)), gamma, batch.get("terminated"))
+    loss_q = ddpg.critic_loss(critic(obs, act), y)  # line 13
+    critic_opt.zero_grad()
+    loss_q.backward()
+    critic_opt.step()
+    critic.requires_grad_(False)  # line 14: the critic is fixed while the actor climbs it
+    loss_pi = ddpg.actor_loss(critic(obs, actor(obs)))
+    actor_opt.zero_grad()
+    loss_pi.backward()
+    actor_opt.step()
+    critic.requires_grad_(True)
+
+
+def relabel_batch(buffer: EpisodeBuffer, batch_size: int, strategy: str, k: int, reward_fn: RewardFn,
+                  rng: np.random.Generator) -> HERBatch:
+    return sample_her_batch(buffer, batch_size, strategy, k, reward_fn, rng)
+
+
+def goal_tensors(agent: GoalAgent, batch: HERBatch) -> dict[str, torch.Tensor]:
+    return {
+        "obs": torch.from_numpy(agent.inputs(batch.obs, batch.goal)),  # s_t || g, normalised
+        "act": torch.from_numpy(batch.act),
+        "rew": torch.from_numpy(batch.reward),
+        "next_obs": torch.from_numpy(agent.inputs(batch.next_obs, batch.goal)),  # s_{t+1} || the SAME g
+    }
+
+
+def cycle(agent: GoalAgent, cfg: HERConfig, envs: Any, buffer: EpisodeBuffer, reward_fn: RewardFn,
+          rng: np.random.Generator, horizon: int, episode_seed: int) -> None:
+    def behaviour(o: np.ndarray, g: np.ndarray) -> np.ndarray:
+        return agent.act(o, g, explore=True, rng=rng)
+
+    rounds = cfg.episodes_per_cycle // cfg.num_envs  # 4-7: episodes with pi_b
+    episodes = concat_episodes([collect_goal_episodes(envs, behaviour, horizon, seed=episode_seed + 7 * i)
+                                for i in range(rounds)])
+    slots = buffer.store(episodes)  # 8-12: store; normalise with the relabelled new episodes
+    agent.update_normalizers(sample_her_batch(buffer, len(slots) * horizon, cfg.strategy, cfg.k, reward_fn, rng, slots))
+    for _ in range(cfg.n_batches):  # 13-14: N optimisation steps on relabelled minibatches
+        agent.learn(sample_her_batch(buffer, cfg.batch_size, cfg.strategy, cfg.k, reward_fn, rng))
+    agent.update_targets()  # once per cycle
+
+
+def reach_ablation_predictions() -> dict[str, float]:
+    # one learner's guesses, written before the run (any numbers in [0, 1] pass)
+    return {"future": 0.9, "final": 0.8, "none": 0.3, "no normalisation": 0.6}
+
+
+def k_sweep_predictions() -> dict[str, float]:
+    return {"k=0": 0.3, "k=1": 0.8, "k=4": 0.9, "k=16": 0.85}
+
+
+@functools.cache
+def _fetch_reward() -> RewardFn:
+    env = make_env("FetchReach-v4")
+    reward_fn = reward_function(env)
+    env.close()
+    return reward_fn
+
+
+def my_strategy(buffer: EpisodeBuffer, batch_size: int, rng: np.random.Generator) -> HERBatch:
+    # one design: half of the samples relabelled like `future`, half like `final` (k = 4 each)
+    future = sample_her_batch(buffer, batch_size, "future", 4, _fetch_reward(), rng)
+    final = sample_her_batch(buffer, batch_size, "final", 4, _fetch_reward(), rng)
+    take_final = rng.random(batch_size) < 0.5
+
+    def mix(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        return np.where(take_final.reshape(-1, *[1] * (a.ndim - 1)), b, a)
+
+    return HERBatch(**{f.name: mix(getattr(future, f.name), getattr(final, f.name)) for f in fields(HERBatch)})
+
+
+def strategy_predictions() -> dict[str, float]:
+    return {"future": 0.9, "mine": 0.85}
+
+
+def summary(values: Sequence[float]) -> tuple[float, float, float]:
+    low, high = stats.bootstrap_ci(values)
+    return stats.iqm(values), low, high
+
+
+def verdict(mine: tuple[float, float, float], baseline: tuple[float, float, float]) -> str:
+    if mine[1] > baseline[2]:  # its whole interval above the other's
+        return "mine"
+    if baseline[1] > mine[2]:
+        return "baseline"
+    return "undecided"  # overlapping intervals: these seeds cannot tell the two apart
