@@ -57,6 +57,7 @@ VARIANTS: dict[str, list[str]] = {
     "report+timeouts-not-terminal": [*_REPORT, "--set", "terminal_on_timeout=false"],
     "report+target-clip": [*_REPORT, "--set", "clip_return=true"],
     "report+random-actions": [*_REPORT, "--set", "random_eps=0.3"],
+    "report+action-penalty": [*_REPORT, "--set", "action_l2=1.0"],
     "report+her-networks": [*_REPORT, "--set", "networks=mlp", "--set", "hidden_sizes=256,256,256",
                             "--set", "critic_weight_decay=0"],
 }

@@ -1,0 +1,45 @@
+"""What a trained goal policy does, read off recorded episodes (notebook 5, checklist (f)).
+
+A critic that cannot rank actions, or an actor pushed into the flat ends of its tanh,
+gives a bang-bang policy: every action component at +-1, the gripper driven to the same
+corner of the workspace whatever the goal. Success alone does not say which failure it
+is; these numbers do.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from her_lab.buffers import MOVED_METRES
+from her_lab.record import Recording
+
+SATURATED = 0.99
+"""An action component with |a| >= this is at the end of the actor's tanh range."""
+
+
+def saturated_share(actions: np.ndarray) -> float:
+    """Share of action components at the edge of [-1, 1] (the actor's tanh saturated)."""
+    return float((np.abs(actions) >= SATURATED).mean())
+
+
+def goal_spread(recording: Recording) -> float:
+    """How much the gripper's final position varies across episodes (metres, mean std over
+    x, y, z). Each episode has its own goal, so ~0 means the policy ignores the goal."""
+    return float(recording.grip_pos[:, -1].std(axis=0).mean())
+
+
+def policy_report(recording: Recording) -> dict[str, Any]:
+    """Saturation, goal spread, episodes that moved the object, and success, of one recording."""
+    travel = np.linalg.norm(recording.achieved_goal - recording.achieved_goal[:, :1], axis=-1).max(axis=1)
+    return {
+        "episodes": int(recording.n_episodes),
+        "saturated_share": saturated_share(recording.actions),
+        "goal_spread_m": goal_spread(recording),
+        "object_moved": int((travel >= MOVED_METRES).sum()),
+        "success_rate": float(np.mean(recording.final_success)),
+    }
+
+
+__all__ = ["SATURATED", "saturated_share", "goal_spread", "policy_report"]

@@ -1,0 +1,41 @@
+"""her_lab.diagnostics tells a saturated, goal-blind policy from one that follows the goal."""
+
+import numpy as np
+import pytest
+
+from her_lab.diagnostics import goal_spread, policy_report, saturated_share
+from her_lab.record import record_episodes
+
+
+class _Scripted:
+    """A stand-in agent: ``act`` maps (obs, goal) to an action, no critic."""
+
+    def __init__(self, act):
+        self.act = act
+
+    def q_value(self, obs, goal, act=None):
+        return np.zeros(len(obs), dtype=np.float32)
+
+
+def test_saturated_share_counts_components_at_the_edge():
+    actions = np.array([[1.0, -1.0, 0.5, 0.0], [0.995, -0.2, -0.999, 0.98]])
+    assert saturated_share(actions) == pytest.approx(4 / 8)
+
+
+def test_a_bang_bang_policy_is_saturated_and_blind_to_the_goal():
+    bang = _Scripted(lambda o, g: np.tile([1.0, -1.0, 1.0, -1.0], (len(o), 1)).astype(np.float32))
+    report = policy_report(record_episodes(bang, "FetchReach-v4", episodes=4, seed=3))
+    assert report["saturated_share"] == 1.0
+    assert report["goal_spread_m"] < 1e-3  # the same corner whatever the goal
+
+
+def test_a_goal_seeking_policy_is_neither():
+    def towards_goal(o, g):  # proportional control of the gripper (obs[:3]) to the goal
+        return np.concatenate([np.clip(10 * (g - o[..., :3]), -0.9, 0.9), np.zeros((len(o), 1))], -1).astype(np.float32)
+
+    rec = record_episodes(_Scripted(towards_goal), "FetchReach-v4", episodes=4, seed=3)
+    report = policy_report(rec)
+    assert report["saturated_share"] < 0.5
+    assert goal_spread(rec) > 0.02  # four goals, four end points
+    assert report["success_rate"] == 1.0
+    assert report["object_moved"] == 4  # FetchReach's achieved goal is the gripper itself
