@@ -1,8 +1,10 @@
 """ReplayViewer: a viser server that replays a Recording in the browser.
 
-Panel: episode selector, play/pause, speed, step slider, the MuJoCo camera image and
-an episode plot (Q, distance, reward, cursor at the step); HER tab: hindsight goals
-per strategy (k selectable), Q landscape and the what-if goal. The viewer holds no RL
+Panel: episode selector, play/pause, speed, step slider, the camera views (task or
+whole robot), the MuJoCo camera image and an episode plot (Q, distance, reward,
+cursor at the step); HER tab: hindsight goals per strategy (k selectable, one
+strategy labelled, all listed with source step and reward), Q landscape and the
+what-if goal. The viewer holds no RL
 logic: hindsight markers come from viewer.analysis, Q and rollouts from callbacks.
 """
 
@@ -18,8 +20,16 @@ import numpy as np
 
 from her_lab.her import RELABELLING_STRATEGIES
 from her_lab.record import GoalAgentLike, Recording, RecordingError, restore_state
-from her_lab.viewer.analysis import AgentCallbacks, WhatIf, agent_callbacks, goal_grid, hindsight_markers
+from her_lab.viewer.analysis import (
+    AgentCallbacks,
+    HindsightMarkers,
+    WhatIf,
+    agent_callbacks,
+    goal_grid,
+    hindsight_markers,
+)
 from her_lab.viewer.camera import OffscreenCamera
+from her_lab.viewer.gui import LABELS_OFF
 from her_lab.viewer.plot import EpisodePlot
 
 STRATEGIES = RELABELLING_STRATEGIES
@@ -42,6 +52,8 @@ class ReplayViewer:
         self.episode, self.step = 0, 0
         self.playing, self.speed, self.loop = False, 1.0, True
         self.k, self.strategies, self.show_labels, self.marker_seed = 4, set(STRATEGIES), True, 0
+        self.label_strategy = "future"  # the one strategy whose goals carry labels in 3D
+        self.markers: list[HindsightMarkers] = []
         self.q_landscape_on, self.what_if_result, self.syncing_gui = False, None, False
         self.server: Any = None
         self.scene: Any = None
@@ -70,7 +82,7 @@ class ReplayViewer:
         """Open the server, build the scene and GUI, show step 0; returns self."""
         import viser
 
-        from her_lab.viewer.scene import ReplayScene, set_initial_view
+        from her_lab.viewer.scene import ReplayScene, apply_view
 
         if self.server is not None:
             return self
@@ -81,7 +93,7 @@ class ReplayViewer:
         self.timings["scene_build_s"] = self.scene.build_seconds
         self._reward_fn = self.scene.env.unwrapped.compute_reward
         self._init_camera()
-        set_initial_view(self.server)
+        apply_view(self.server, self.scene.view)
         self._build_gui()
         self.set_step(0)
         self._player = threading.Thread(target=self._play_loop, name="her_lab-replay", daemon=True)
@@ -159,25 +171,45 @@ class ReplayViewer:
         self._gui["play"].label = "Play"
 
     def configure_hindsight(self, strategies: set[str] | None = None, k: int | None = None,
-                            labels: bool | None = None) -> None:
-        """Which strategies' hindsight goals to draw, how many (k) and whether labelled;
-        keeps the GUI in sync and redraws."""
+                            labels: bool | None = None, label_strategy: str | None = None) -> None:
+        """Which strategies' hindsight goals to draw, how many (k), whether labelled and
+        which strategy's goals carry the labels; keeps the GUI in sync and redraws."""
         with self._lock:
             if strategies is not None:
                 unknown = set(strategies) - set(STRATEGIES)
                 if unknown:
                     raise ValueError(f"unknown strategies {sorted(unknown)}; choose from {STRATEGIES}")
                 self.strategies = set(strategies)
+            if label_strategy is not None:
+                if label_strategy not in STRATEGIES:
+                    raise ValueError(f"unknown label strategy {label_strategy!r}; choose from {STRATEGIES}")
+                self.label_strategy = label_strategy
             self.k = self.k if k is None else int(np.clip(k, 1, 16))
             self.show_labels = self.show_labels if labels is None else bool(labels)
             self.syncing_gui = True  # the GUI callbacks ignore our own writes
             try:
                 for name in STRATEGIES:
                     self._gui[f"strategy_{name}"].value = name in self.strategies
-                self._gui["k"].value, self._gui["labels"].value = self.k, self.show_labels
+                self._gui["k"].value = self.k
+                self._gui["labels"].value = self.label_strategy if self.show_labels else LABELS_OFF
             finally:
                 self.syncing_gui = False
             self.set_step(self.step)
+
+    def set_view(self, view: str, client: Any = None) -> None:
+        """Move the camera to ``view``: "task" (table, block, gripper and goal, the first
+        view) or "robot" (the whole robot); one browser (a viser client) or all."""
+        from her_lab.viewer.layout import robot_view
+        from her_lab.viewer.scene import apply_view, move_client
+
+        self._require_started()
+        poses = {"task": self.scene.view, "robot": robot_view()}
+        if view not in poses:
+            raise ValueError(f"unknown view {view!r}; choose from {sorted(poses)}")
+        if client is None:
+            apply_view(self.server, poses[view])
+        else:
+            move_client(client, poses[view])
 
     def show_q_landscape(self, on: bool) -> None:
         """Toggle the Q landscape (needs an agent); keeps the GUI in sync."""
@@ -260,9 +292,10 @@ class ReplayViewer:
 
     # ------------------------------------------------------------------ per-step drawing
     def _update_markers(self) -> None:
-        markers = [hindsight_markers(self.recording, self.episode, self.step, s, self.k, self.marker_rng(s),
-                                     self._reward_fn) for s in STRATEGIES if s in self.strategies]
-        self.scene.set_markers(markers, labels=self.show_labels)
+        self.markers = [hindsight_markers(self.recording, self.episode, self.step, s, self.k, self.marker_rng(s),
+                                          self._reward_fn) for s in STRATEGIES if s in self.strategies]
+        self.scene.set_markers(self.markers, self.label_strategy if self.show_labels else None)
+        self._gui["goals_text"].content = goals_table(self.markers, self.step, self.recording.horizon)
 
     def _update_q_landscape(self) -> None:
         if not (self.q_landscape_on and self.callbacks.q_landscape):
@@ -389,6 +422,18 @@ def _file_signature(path: Path) -> tuple[int, int] | None:
     except OSError:
         return None
     return st.st_mtime_ns, st.st_size
+
+
+def goals_table(markers: list[HindsightMarkers], step: int, horizon: int) -> str:
+    """The panel's list of the hindsight goals of transition ``step``: strategy, source
+    step j, the recomputed reward r(ag_t+1, g') and g' itself, as a markdown table."""
+    if step >= horizon:
+        return f"*step {step} is the final state: it starts no transition, so nothing is relabelled*"
+    rows = [f"| {m.strategy} | {j} | {'0' if r == 0 else f'{r:.0f}'} | {g[0]:.3f}, {g[1]:.3f}, {g[2]:.3f} |"
+            for m in markers for j, r, g in zip(m.source_steps, m.rewards, m.goals)]
+    if not rows:
+        return "*no strategy chosen*"
+    return "\n".join([f"goals for transition t = {step}:", "", "| strategy | j | r | g' |", "|---|---|---|---|", *rows])
 
 
 def _episode_labels(recording: Recording) -> list[str]:

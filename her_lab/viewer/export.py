@@ -17,17 +17,18 @@ HTML_BUDGET_BYTES = 3_000_000
 def export_html(recording: Recording, path: str | Path, episode: int = 0,
                 hindsight: tuple[str, ...] = ("future",), k: int = 4) -> Path:
     """Write one HTML file that replays ``episode`` (robot, goal, trails and the
-    ``hindsight`` strategies' goals) with viser's playback bar; no server needed."""
+    ``hindsight`` strategies' goals, labelled as in the live viewer) with viser's
+    playback bar, from the live viewer's first view; no server needed."""
     import viser
 
-    from her_lab.viewer.scene import ReplayScene, set_initial_view
+    from her_lab.viewer.scene import ReplayScene, apply_view
 
     e = recording.episode(episode)
     server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
     scene = None
     try:
         scene = ReplayScene(server, recording)
-        set_initial_view(server)
+        apply_view(server, scene.view)
         html = _serialize(server, scene, recording, e, hindsight, k)
     finally:
         server.stop()
@@ -46,7 +47,7 @@ def _serialize(server, scene, rec: Recording, e: int, hindsight: tuple[str, ...]
     def show(step: int) -> None:
         scene.show(e, step)
         scene.set_markers([hindsight_markers(rec, e, step, s, k, np.random.default_rng([e, step, i]), reward_fn)
-                           for i, s in enumerate(hindsight)], labels=False)
+                           for i, s in enumerate(hindsight)], label_strategy=_label_strategy(hindsight))
 
     show(0)
     serializer = server.get_scene_serializer()
@@ -55,6 +56,11 @@ def _serialize(server, scene, rec: Recording, e: int, hindsight: tuple[str, ...]
         show(step)
     serializer.insert_sleep(rec.dt)
     return serializer.as_html()
+
+
+def _label_strategy(hindsight: tuple[str, ...]) -> str | None:
+    """The strategy whose goals are labelled, as in the live viewer: future if shown."""
+    return "future" if "future" in hindsight else (hindsight[0] if hindsight else None)
 
 
 def render_frames(recording: Recording, episode: int = 0, size: int = 480) -> np.ndarray:

@@ -10,6 +10,8 @@ import viser
 from her_lab.her import RELABELLING_STRATEGIES as STRATEGIES
 
 SPEEDS = {"0.25x": 0.25, "0.5x": 0.5, "1x": 1.0, "2x": 2.0, "4x": 4.0}
+VIEWS = {"Task": "task", "Whole robot": "robot"}
+LABELS_OFF = "off"  # the Labels dropdown entry for no labels
 
 if TYPE_CHECKING:
     from her_lab.viewer.app import ReplayViewer
@@ -39,6 +41,7 @@ def _replay_controls(v: "ReplayViewer", h: dict[str, Any]) -> None:
     h["speed"] = gui.add_dropdown("Speed", options=list(SPEEDS), initial_value="1x")
     h["loop"] = gui.add_checkbox("Loop", initial_value=v.loop)
     h["step"] = gui.add_slider("Step", min=0, max=rec.horizon, step=1, initial_value=0)
+    h["view"] = gui.add_button_group("View", options=list(VIEWS))
     h["info"] = gui.add_markdown("")
     if v.camera_available:
         h["camera"] = gui.add_image(np.zeros((v.camera_size, v.camera_size, 3), np.uint8),
@@ -70,6 +73,10 @@ def _replay_controls(v: "ReplayViewer", h: dict[str, Any]) -> None:
         if int(h["step"].value) != v.step:
             v.set_step(int(h["step"].value))
 
+    @h["view"].on_click
+    def _(event: Any) -> None:
+        v.set_view(VIEWS[h["view"].value], client=event.client)
+
 
 def _redraw(v: "ReplayViewer") -> None:
     v.set_step(v.step)
@@ -83,15 +90,20 @@ def _hindsight_controls(v: "ReplayViewer", h: dict[str, Any]) -> None:
         for name in STRATEGIES:
             h[f"strategy_{name}"] = gui.add_checkbox(name, initial_value=name in v.strategies)
         h["k"] = gui.add_slider("k", min=1, max=16, step=1, initial_value=v.k)
-        h["labels"] = gui.add_checkbox("Labels", initial_value=v.show_labels)
+        h["labels"] = gui.add_dropdown("Labels", options=[LABELS_OFF, *STRATEGIES],
+                                       initial_value=v.label_strategy if v.show_labels else LABELS_OFF,
+                                       hint="whose goals carry labels in 3D (all are listed below)")
         h["resample"] = gui.add_button("Resample goals")
+        h["goals_text"] = gui.add_markdown("")
 
     def _changed(_: Any) -> None:
         if v.syncing_gui:
             return
         chosen = {name for name in STRATEGIES if h[f"strategy_{name}"].value}
-        if (chosen, int(h["k"].value), bool(h["labels"].value)) != (v.strategies, v.k, v.show_labels):
-            v.configure_hindsight(chosen, int(h["k"].value), bool(h["labels"].value))
+        on = h["labels"].value != LABELS_OFF
+        label = h["labels"].value if on else v.label_strategy
+        if (chosen, int(h["k"].value), on, label) != (v.strategies, v.k, v.show_labels, v.label_strategy):
+            v.configure_hindsight(chosen, int(h["k"].value), on, label)
 
     for key in [f"strategy_{name}" for name in STRATEGIES] + ["k", "labels"]:
         h[key].on_update(_changed)

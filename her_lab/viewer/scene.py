@@ -1,6 +1,8 @@
-"""The 3D scene of a replay, without GUI: the Fetch robot and table (mjviser), the
-desired goal with its success radius, the achieved goal, trails, hindsight markers,
-the Q landscape and what-if trajectories. Shared by the live viewer and export_html."""
+"""The 3D scene of a replay, without GUI: the Fetch robot and table (mjviser, in the
+model's own colours), the desired goal with its success radius, the achieved goal,
+trails, hindsight markers with their labels, the Q landscape and what-if
+trajectories, and the camera views. Shared by the live viewer and export_html, so
+both show the same first view."""
 
 from __future__ import annotations
 
@@ -11,7 +13,7 @@ import numpy as np
 
 from her_lab.record import Recording, restore_state
 from her_lab.viewer.analysis import HindsightMarkers, WhatIf
-from her_lab.viewer.camera import FETCH_CAMERA
+from her_lab.viewer.layout import CameraPose, disc_box, layout_labels, task_view
 
 GRIP_RGB = np.array([40, 170, 255])
 OBJECT_RGB = np.array([255, 190, 30])
@@ -20,7 +22,11 @@ ACHIEVED_RGB = (255, 120, 0)
 WHAT_IF_RGB = (230, 60, 230)
 REACHED_RGB = np.array([40, 200, 60], dtype=np.uint8)
 MISSED_RGB = np.array([220, 40, 40], dtype=np.uint8)
+LEADER_RGB = (90, 90, 90)
 DIM = 0.35  # brightness of the trail after the current step
+LABEL_SCALE = 1.0  # viser font_screen_scale of the hindsight labels: 12 px per em
+MERGE_RADIUS = 0.015  # m: hindsight goals this close with the same reward share one label
+_MUJOCO_DEFAULT_RGBA = (0.5, 0.5, 0.5, 1.0)
 
 
 def reward_colors(rewards: np.ndarray) -> np.ndarray:
@@ -39,14 +45,54 @@ def value_colors(values: np.ndarray) -> np.ndarray:
     return (colormaps["viridis"](unit)[:, :3] * 255).astype(np.uint8)
 
 
-def set_initial_view(server: Any, distance: float = 1.8) -> None:
-    """Point the browser camera like the Fetch render camera, ``distance`` m away."""
-    az, el = np.radians(FETCH_CAMERA["azimuth"]), np.radians(FETCH_CAMERA["elevation"])
-    look = np.asarray(FETCH_CAMERA["lookat"])
-    forward = np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
+def apply_view(server: Any, pose: CameraPose, clients: bool = True) -> None:
+    """Start new browsers at ``pose`` and, with ``clients``, move the connected ones there."""
     server.scene.set_up_direction("+z")
-    server.initial_camera.position = look - distance * forward
-    server.initial_camera.look_at = look
+    server.initial_camera.fov = pose.fov
+    server.initial_camera.position = pose.position
+    server.initial_camera.look_at = pose.look_at
+    if clients:
+        for client in server.get_clients().values():
+            move_client(client, pose)
+
+
+def move_client(client: Any, pose: CameraPose) -> None:
+    """Move one browser's camera to ``pose``."""
+    with client.atomic():
+        client.camera.fov = pose.fov
+        client.camera.position = pose.position
+        client.camera.look_at = pose.look_at
+        client.camera.up_direction = (0.0, 0.0, 1.0)
+
+
+def label_groups(markers: HindsightMarkers, radius: float = MERGE_RADIUS) -> list[tuple[str, np.ndarray]]:
+    """One (text, position (3,)) per group of hindsight goals within ``radius`` of the
+    group's first goal with the same reward: ``"j=38,41 r=0"`` (j = source step)."""
+    groups: list[tuple[np.ndarray, float, list[int]]] = []
+    for goal, j, r in zip(markers.goals, markers.source_steps, markers.rewards):
+        for center, reward, steps in groups:
+            if reward == r and np.linalg.norm(goal - center) < radius:
+                steps.append(int(j))
+                break
+        else:
+            groups.append((goal, float(r), [int(j)]))
+    return [(f"j={','.join(map(str, sorted(set(steps))))} r={'0' if reward == 0 else f'{reward:.0f}'}", center)
+            for center, reward, steps in groups]
+
+
+def use_model_colours(model: Any) -> None:
+    """Give every geom the colour MuJoCo draws it with, in ``geom_rgba``, and drop its
+    material, since mjviser takes a material's rgba over the geom's: a geom's own rgba
+    wins unless it is MuJoCo's default, then its material's applies (Fetch's links are
+    white and blue on a white material, the table and block take their materials').
+    Visual only, for the scene's private model; textures are kept."""
+    for i in np.flatnonzero(model.geom_matid >= 0):
+        mat = model.geom_matid[i]
+        if (model.mat_texid[mat] >= 0).any():
+            continue
+        if np.allclose(model.geom_rgba[i], _MUJOCO_DEFAULT_RGBA):
+            model.geom_rgba[i] = model.mat_rgba[mat]
+        model.geom_matid[i] = -1
 
 
 def _marker_meshes() -> dict[str, Any]:
@@ -92,6 +138,7 @@ class ReplayScene:
         self.env = env if env is not None else make_env(recording.env_id)
         self.env.reset(seed=recording.seed)
         _hide_helper_geoms(self.env.unwrapped.model)
+        use_model_colours(self.env.unwrapped.model)
         start = time.perf_counter()
         self.mj = ViserMujocoScene(server, self.env.unwrapped.model, num_envs=1)
         self.build_seconds = time.perf_counter() - start
@@ -99,8 +146,11 @@ class ReplayScene:
         self.mj.site_groups_visible[:] = [False] * len(self.mj.site_groups_visible)
         self.mj.show_convex_hull = False  # the setter re-syncs visibilities: hides the site spheres
         self.episode, self.step = 0, 0
+        self.view = task_view(recording)  # the first view; the labels are laid out for it
         self._markers: dict[str, Any] = {}
         self._labels: list[Any] = []
+        self.label_texts: list[str] = []
+        self.label_layout = layout_labels(np.zeros((0, 3)), [], self.view)
         self._add_overlays()
 
     # ------------------------------------------------------------------ building
@@ -124,6 +174,8 @@ class ReplayScene:
         self.what_if_goal = scene.add_icosphere("/overlays/what_if/goal", radius=r, color=WHAT_IF_RGB,
                                                 opacity=0.25, visible=False)
         self.what_if_label = scene.add_label("/overlays/what_if/label", "", visible=False)
+        self.leaders = scene.add_line_segments("/overlays/hindsight/leaders", empty, LEADER_RGB, thickness=0.0015,
+                                               visible=False)
 
     # ------------------------------------------------------------------ updating
     def show(self, episode: int, step: int) -> None:
@@ -144,8 +196,10 @@ class ReplayScene:
         if obj is not None:
             self.object_trail.points, self.object_trail.colors = _trail_segments(obj, s, OBJECT_RGB)
 
-    def set_markers(self, markers: list[HindsightMarkers], labels: bool = True) -> None:
-        """Draw each strategy's hindsight goals coloured by reward, source step labelled."""
+    def set_markers(self, markers: list[HindsightMarkers], label_strategy: str | None = "future") -> None:
+        """Draw each strategy's hindsight goals coloured by reward; label those of
+        ``label_strategy`` (None: no labels) with their source steps j and rewards,
+        laid out so that no two labels, nor a label and the goal, overlap at the first view."""
         shown = {m.strategy for m in markers if len(m.goals)}
         for name in list(self._markers):
             if name not in shown:
@@ -154,8 +208,13 @@ class ReplayScene:
         for m in markers:
             if len(m.goals):
                 self._draw_marker_batch(m)
-                texts += [(f"{m.strategy} j={j} r={r:+.0f}", g) for j, r, g in zip(m.source_steps, m.rewards, m.goals)]
-        self._draw_labels(texts if labels else [])
+                if m.strategy == label_strategy:
+                    texts = label_groups(m)
+        self._draw_labels(texts)
+
+    def _goal_box(self) -> np.ndarray:
+        rec = self.recording
+        return disc_box(rec.desired_goal[self.episode, self.step], rec.distance_threshold, self.view)
 
     def _draw_marker_batch(self, m: HindsightMarkers) -> None:
         n = len(m.goals)
@@ -174,15 +233,29 @@ class ReplayScene:
             handle.batched_positions, handle.batched_colors = pos, colors
 
     def _draw_labels(self, texts: list[tuple[str, np.ndarray]]) -> None:
+        points = np.array([p for _, p in texts]).reshape(-1, 3)
+        layout = layout_labels(points, [t for t, _ in texts], self.view, avoid=self._goal_box()[None],
+                               scale=LABEL_SCALE)
+        self.label_texts, self.label_layout = [t for t, _ in texts], layout
         while len(self._labels) < len(texts):
             self._labels.append(self.server.scene.add_label(
-                f"/overlays/hindsight/label{len(self._labels)}", "", font_screen_scale=0.6,
+                f"/overlays/hindsight/label{len(self._labels)}", "", font_screen_scale=LABEL_SCALE,
                 anchor="bottom-left"))
-        for i, label in enumerate(self._labels):
-            if i < len(texts):
-                label.text, label.position, label.visible = texts[i][0], texts[i][1] + (0, 0, 0.04), True
-            elif label.visible:
-                label.visible = False
+        with self.server.atomic():
+            for i, label in enumerate(self._labels):
+                if i < len(texts):
+                    label.text, label.position, label.visible = texts[i][0], layout.positions[i], True
+                elif label.visible:
+                    label.visible = False
+            lifted = np.flatnonzero(layout.lifted)
+            if len(lifted):  # a line from each lifted label down to its goal
+                self.leaders.points = np.stack([points[lifted], layout.positions[lifted]], 1).astype(np.float32)
+            self.leaders.visible = bool(len(lifted))
+
+    @property
+    def label_handles(self) -> list[Any]:
+        """The visible hindsight labels (viser LabelHandles), in ``label_texts`` order."""
+        return [h for h in self._labels if h.visible]
 
     def marker_positions(self, strategy: str) -> np.ndarray | None:
         """The drawn hindsight goals of ``strategy`` (k, 3), None when none are drawn."""
