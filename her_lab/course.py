@@ -984,13 +984,12 @@ def check_cycle(fn: Callable[..., Any], raise_on_fail: bool = False) -> None:
         if mine.count == old.count:
             hint = " They were not updated: agent.update_normalizers(batch) with the new episodes."
         elif mine.count != want.count:
-            hint = (f" They saw {mine.count - old.count} new samples, expected {want.count - old.count}: every transition "
-                    "of the new episodes once, sample_her_batch(buffer, len(slots) * horizon, ..., episodes=slots).")
-        elif label == "goal" and np.allclose(mine.sum, old.sum + buf_theirs.g[slots].sum(axis=(0, 1))):
-            hint = " They saw the original goals only: relabel the new episodes first, as the learner will see them."
+            hint = (f" They saw {mine.count - old.count} new samples, expected {want.count - old.count}: len(slots) * "
+                    "horizon samples of the new episodes, sample_her_batch(buffer, len(slots) * horizon, ..., slots).")
         else:
-            hint = (" Draw the batch for them right after storing: sample_her_batch(buffer, len(slots) * horizon, "
-                    "cfg.strategy, cfg.k, reward_fn, rng, slots).")
+            hint = (" Update them right after storing, with the new episodes relabelled as the learner will see them "
+                    "(not their original goals): sample_her_batch(buffer, len(slots) * horizon, cfg.strategy, cfg.k, "
+                    "reward_fn, rng, slots).")
         return _report(False, f"the {label} normaliser differs from run_cycle's.{hint}", raise_on_fail)
     steps = theirs.ddpg.updates - agent.ddpg.updates
     if steps != cfg.n_batches:
@@ -1102,7 +1101,7 @@ def check_verdict(fn: Callable[[tuple[float, float, float], tuple[float, float, 
 
 
 @_graded
-def check_predictions(fn: Callable[[], Any], variants: Sequence[str], raise_on_fail: bool = False) -> None:
+def check_predictions(fn: Callable[[], Any], variants: Sequence[str] = (), raise_on_fail: bool = False) -> None:
     """Check that ``fn()`` returns a prediction for every variant: a dict {variant: final test
     success in [0, 1]}. Any numbers pass: a prediction is graded for being written down
     before the run, not for being right."""

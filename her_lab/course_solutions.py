@@ -126,7 +126,7 @@ def _fetch_reward() -> RewardFn:
     return reward_fn
 
 
-def my_strategy(buffer: EpisodeBuffer, batch_size: int, rng: np.random.Generator) -> HERBatch:
+def strategy_sampler(buffer: EpisodeBuffer, batch_size: int, rng: np.random.Generator) -> HERBatch:
     # one design: half of the samples relabelled like `future`, half like `final` (k = 4 each)
     future = sample_her_batch(buffer, batch_size, "future", 4, _fetch_reward(), rng)
     final = sample_her_batch(buffer, batch_size, "final", 4, _fetch_reward(), rng)
