@@ -280,8 +280,10 @@ HER_TUNED: dict[str, HERConfig] = {
     ),
     # Push has no grasped-start shortcut, so its values must propagate through the critic
     # alone: 4 episodes per cycle (4x more target updates per env step than PickAndPlace's
-    # 16) with batches of 512. With the 16-episode recipe Push showed no learning by 280k steps.
-    "FetchPush-v4": _FAST_HER.replace(episodes_per_cycle=4, batch_size=512, cycles=40, epochs=100),
+    # 16) with batches of 512. Early on the arm moves the block in about one training
+    # episode in ten, and only those episodes have rewards that depend on the actions, so
+    # half of every minibatch is drawn from them (moved_share). 50 epochs: 400k env steps.
+    "FetchPush-v4": _FAST_HER.replace(episodes_per_cycle=4, batch_size=512, cycles=40, epochs=50, moved_share=0.5),
     "FetchPickAndPlace-v4": _FAST_HER.replace(epochs=200, grasped_start_prob=0.5),
 }
 
