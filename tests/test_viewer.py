@@ -5,7 +5,6 @@ from __future__ import annotations
 import os
 import socket
 import time
-from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -16,14 +15,12 @@ import pytest
 from her_lab.her import candidate_goals
 from her_lab.record import Recording, record_episodes
 from her_lab.viewer import ReplayViewer, export_html, export_video, render_frames
+from her_lab.viewer.analysis import HindsightMarkers
+from her_lab.viewer.browser import CHROMIUM, CHROMIUM_ARGS
 from her_lab.viewer.camera import choose_gl_backend, probe_gl_backend, select_gl_backend
+from her_lab.viewer.layout import disc_box, label_size, layout_labels, orbit, robot_view, task_points
 from her_lab.viewer.plot import CURSOR_RGB, EpisodePlot
-from her_lab.viewer.scene import reward_colors
-
-CHROMIUM = Path("/usr/bin/chromium")
-CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--use-gl=swiftshader", "--enable-unsafe-swiftshader",
-                 "--disable-background-networking", "--disable-component-update", "--disable-sync",
-                 "--no-first-run", "--disable-quic"]
+from her_lab.viewer.scene import label_groups, reward_colors, use_model_colours
 
 
 @pytest.fixture(scope="module")
@@ -98,6 +95,105 @@ def test_markers_in_the_scene_are_the_candidate_goals(viewer: ReplayViewer, rec:
     viewer.configure_hindsight({"final", "future", "episode", "random"})
     with pytest.raises(ValueError, match="unknown strategies"):
         viewer.configure_hindsight({"fancy"})
+
+
+def test_the_first_view_frames_the_task(viewer: ReplayViewer, rec: Recording) -> None:
+    """Every goal, the block and the gripper project into the middle of a 1000 x 700
+    canvas at the first view; the whole-robot view is farther away."""
+    pose = viewer.scene.view
+    px, depth = pose.project(task_points(rec), 1000, 700)
+    assert (depth > 0).all()
+    assert (np.abs(px[:, 0] - 500) < 0.35 * 1000).all() and (np.abs(px[:, 1] - 350) < 0.35 * 700).all(), px
+    goal_px, _ = pose.project(rec.desired_goal[:, 0], 1000, 700)
+    assert (np.abs(goal_px - [500, 350]) < [300, 210]).all(), "a goal is outside the central 60% of the view"
+    np.testing.assert_allclose(viewer.server.initial_camera.position, pose.position)
+    assert np.linalg.norm(robot_view().position - robot_view().look_at) > np.linalg.norm(pose.position - pose.look_at)
+    viewer.set_view("robot")
+    np.testing.assert_allclose(viewer.server.initial_camera.position, robot_view().position)
+    viewer.set_view("task")
+    np.testing.assert_allclose(viewer.server.initial_camera.look_at, pose.look_at)
+    with pytest.raises(ValueError, match="unknown view"):
+        viewer.set_view("top")
+
+
+def test_projection_puts_the_look_at_point_in_the_centre() -> None:
+    pose = orbit(np.array([1.3, 0.75, 0.5]), 1.0, 150.0, -30.0)
+    px, depth = pose.project(np.array([[1.3, 0.75, 0.5], [1.3, 0.75, 0.6]]), 800, 600)
+    np.testing.assert_allclose(px[0], [400, 300], atol=1e-9)
+    assert depth[0] == pytest.approx(1.0) and px[1, 1] < 300  # higher in the world is higher on screen
+    forward, right, up = pose.axes()
+    assert abs(forward @ right) < 1e-12 and abs(forward @ up) < 1e-12 and up[2] > 0
+
+
+def _apart(boxes: np.ndarray) -> bool:
+    return all(not (a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3])
+               for i, a in enumerate(boxes) for b in boxes[i + 1:])
+
+
+def test_label_layout_keeps_boxes_apart_on_any_taller_canvas() -> None:
+    """Clustered goals (the block that barely moved): laid out at 480 px, the labels'
+    boxes overlap neither each other nor the goal's, at 480 px and at 700 px."""
+    rng = np.random.default_rng(0)
+    pose = orbit(np.array([1.3, 0.75, 0.45]), 1.0, 150.0, -32.0)
+    points = np.array([1.3, 0.75, 0.42]) + rng.normal(scale=0.01, size=(8, 3))
+    texts = [f"j={j} r=-1" for j in rng.integers(0, 50, 8)]
+    goal = disc_box(points[0], 0.05, pose)
+    layout = layout_labels(points, texts, pose, avoid=goal[None])
+    assert _apart(np.concatenate([layout.boxes, goal[None]])) and layout.lifted.any()
+    for height in (480, 700, 1000):
+        px, _ = pose.project(layout.positions, height * 1.5, height)
+        sizes = np.array([label_size(t) for t in texts])
+        boxes = np.concatenate([px - [0, 1] * sizes[:, [1]], px + [1, 0] * sizes[:, [0]]], axis=1)
+        assert _apart(boxes), height
+    assert len(layout_labels(np.zeros((0, 3)), [], pose).positions) == 0
+
+
+def test_label_groups_merge_goals_in_one_place() -> None:
+    goals = np.array([[1.0, 0.5, 0.4], [1.0, 0.5, 0.4], [1.004, 0.5, 0.4], [1.2, 0.5, 0.4], [1.0, 0.5, 0.4]])
+    m = HindsightMarkers("future", goals, np.array([30, 41, 38, 12, 20]), np.array([-1.0, -1.0, -1.0, -1.0, 0.0]))
+    texts = [t for t, _ in label_groups(m)]
+    assert texts == ["j=30,38,41 r=-1", "j=12 r=-1", "j=20 r=0"]
+
+
+def test_only_the_chosen_strategy_is_labelled_and_all_goals_are_listed(viewer: ReplayViewer) -> None:
+    viewer.set_episode(1)
+    viewer.configure_hindsight({"final", "future", "episode", "random"}, k=4, labels=True, label_strategy="episode")
+    viewer.set_step(12)
+    assert viewer._gui["labels"].value == "episode"
+    episode = next(m for m in viewer.markers if m.strategy == "episode")
+    assert viewer.scene.label_texts == [t for t, _ in label_groups(episode)]
+    assert len(viewer.scene.label_handles) == len(viewer.scene.label_texts)
+    table = viewer._gui["goals_text"].content
+    assert table.count("| random |") == table.count("| future |") == 4
+    for m in viewer.markers:
+        for j in m.source_steps:
+            assert f"| {m.strategy} | {j} |" in table
+    viewer.configure_hindsight(labels=False)
+    assert viewer._gui["labels"].value == "off" and viewer.scene.label_handles == []
+    viewer.configure_hindsight(labels=True, label_strategy="future")
+    with pytest.raises(ValueError, match="unknown label strategy"):
+        viewer.configure_hindsight(label_strategy="fancy")
+
+
+def test_the_scene_has_the_models_colours() -> None:
+    """mjviser takes a material's rgba over the geom's; the scene's model gives each geom
+    MuJoCo's own colour: the blue arm links stay blue, the table and block take their
+    materials' grey."""
+    from mjviser.conversions import create_primitive_mesh
+
+    from her_lab.envs import make_env
+
+    env = make_env("FetchPickAndPlace-v4")
+    model = env.unwrapped.model
+    before = {name: (model.geom(name).rgba.copy(), model.mat_rgba[model.geom(name).matid[0]].copy())
+              for name in ("robot0:shoulder_lift_link", "object0")}
+    use_model_colours(model)
+    np.testing.assert_allclose(model.geom("robot0:shoulder_lift_link").rgba, before["robot0:shoulder_lift_link"][0])
+    np.testing.assert_allclose(model.geom("object0").rgba, before["object0"][1])  # default rgba: the material's
+    assert (model.geom_matid == -1).all()
+    block = create_primitive_mesh(model, model.geom("object0").id)
+    np.testing.assert_array_equal(block.visual.vertex_colors[0, :3], (before["object0"][1][:3] * 255).astype(np.uint8))
+    env.close()
 
 
 def test_controls_need_a_started_viewer(rec: Recording) -> None:
@@ -231,52 +327,180 @@ def test_export_video(rec: Recording, tmp_path) -> None:
 
 
 # ------------------------------------------------------------------------------ browser
-def _main_canvas(page):
-    """The largest canvas on the page (viser also adds a 0 x 0 one)."""
-    page.wait_for_selector("canvas", timeout=60_000)
-    areas = page.evaluate("Array.from(document.querySelectorAll('canvas')).map(c => c.width * c.height)")
-    return page.locator("canvas").nth(int(np.argmax(areas)))
+# Each test looks at the 3D scene a browser draws: a change made on the server (a step,
+# a node shown or hidden) must change the pixels where the camera says it should.
+SMALL = {"width": 800, "height": 560}
+PANEL_PX = 360  # the live viewer's panel floats over the right of the canvas
 
 
-def _variance_when_drawn(locator, timeout: float = 240.0) -> float:
-    """Pixel variance of the element's screenshot, polled until the scene is drawn.
-    Software WebGL on a busy machine needs tens of seconds, and the viser client fades
-    the scene in over many frames (each screenshot slows it down, so poll rarely)."""
-    import imageio.v3 as iio
+def _need_chromium() -> None:
+    if not CHROMIUM.exists():
+        pytest.skip("/usr/bin/chromium is missing (apt-get install -y chromium)")
 
-    deadline, var = time.monotonic() + timeout, 0.0
-    while time.monotonic() < deadline:
-        var = float(iio.imread(locator.screenshot()).astype(np.float64)[..., :3].var())
-        if var > 100.0:
-            break
-        time.sleep(6.0)
-    return var
+
+def _changed(a: np.ndarray, b: np.ndarray, level: int = 40) -> np.ndarray:
+    """Pixels (H, W) bool where two screenshots differ by more than ``level``."""
+    return np.abs(a.astype(np.int16) - b.astype(np.int16)).max(axis=-1) > level
+
+
+def _region(pose, points: np.ndarray, size: dict[str, int], radius_px: float) -> np.ndarray:
+    """A mask (H, W) of the screen discs of ``radius_px`` around world points (N, 3)."""
+    px, _ = pose.project(points, size["width"], size["height"])
+    yy, xx = np.mgrid[0:size["height"], 0:size["width"]]
+    return np.any([(xx - x) ** 2 + (yy - y) ** 2 < radius_px ** 2 for x, y in px], axis=0)
+
+
+def _client_pose(v: ReplayViewer):
+    """The camera the browser reports (viser's client.camera), as a CameraPose."""
+    from her_lab.viewer.layout import CameraPose
+
+    cam = next(iter(v.server.get_clients().values())).camera
+    return CameraPose(np.asarray(cam.position, float), np.asarray(cam.look_at, float), float(cam.fov))
+
+
+def block_moves_once(rec: Recording, e: int = 0, s: int = 20, shift: float = 0.07) -> Recording:
+    """Episode e frozen at step s, except step s+1 where only the block is ``shift`` m
+    further along x (restored from the named state arrays, not sim_state)."""
+    import dataclasses
+
+    from her_lab.envs import make_env
+
+    fields = {}
+    for name in ("qpos", "qvel", "mj_act", "mocap_pos", "mocap_quat", "time", "obs", "achieved_goal",
+                 "desired_goal", "grip_pos"):
+        a = getattr(rec, name)[e:e + 1].copy()
+        a[:] = a[:, s:s + 1]
+        fields[name] = a
+    fields["qvel"][:] = 0.0
+    env = make_env(rec.env_id)
+    adr = env.unwrapped.model.joint("object0:joint").qposadr[0]
+    env.close()
+    fields["qpos"][0, s + 1, adr] += shift
+    fields["achieved_goal"][0, s + 1, 0] += shift
+    fields["sim_state"] = np.zeros((1, rec.horizon + 1, 1))
+    for name in ("actions", "rewards", "success", "q_values"):
+        fields[name] = getattr(rec, name)[e:e + 1]
+    return dataclasses.replace(rec, **fields)
 
 
 @pytest.mark.browser
-def test_browser_renders_viewer_and_exported_html(viewer: ReplayViewer, rec: Recording, tmp_path) -> None:
-    if not CHROMIUM.exists():
-        pytest.skip("/usr/bin/chromium is missing (apt-get install -y chromium)")
-    from playwright.sync_api import sync_playwright
+def test_browser_sees_the_block_move_the_goal_centred_and_labels_apart(rec: Recording, tmp_path) -> None:
+    """Live viewer, in chromium: stepping the timeline changes the pixels around the
+    block (where the browser's camera projects it) and almost nowhere else; the goal
+    shows in the central part of the first view; the labels are as many separate
+    blobs as there are labels (overlapping boxes would merge)."""
+    _need_chromium()
+    from scipy import ndimage
 
-    viewer.set_episode(0)
-    viewer.set_step(25)
-    html = export_html(rec, tmp_path / "replay.html")
-    with sync_playwright() as pw:
-        browser = pw.chromium.launch(executable_path=str(CHROMIUM), headless=True, args=CHROMIUM_ARGS)
-        try:
-            page = browser.new_page(viewport={"width": 1000, "height": 700})
-            page.goto(viewer.url)
-            assert _variance_when_drawn(_main_canvas(page)) > 100.0
-            page.screenshot(path=str(tmp_path / "viewer.png"))
-            for text in ("Episode", "Play", "Speed", "Step", "HER"):
-                assert page.get_by_text(text, exact=True).count() > 0, text
-            page.goto(html.as_uri())
-            var = _variance_when_drawn(_main_canvas(page))
-            page.screenshot(path=str(tmp_path / "exported.png"))
-            assert var > 100.0, f"exported replay looks blank, see {tmp_path / 'exported.png'}"
-        finally:
-            browser.close()
+    from her_lab.viewer.browser import canvas_box, chromium, dismiss_notifications, wait_until_steady
+
+    moving, s = block_moves_once(rec), 20
+    with ReplayViewer(moving, port=0, camera=False) as v, chromium() as browser:
+        v.configure_hindsight(set(), labels=False)
+        v.set_step(s)
+        page = browser.new_page(viewport=SMALL)
+        page.goto(v.url)
+        box = canvas_box(page)
+        size = {"width": int(box["width"]), "height": int(box["height"])}
+        wait_until_steady(page, box)
+        dismiss_notifications(page)
+        before = wait_until_steady(page, box)
+        pose = _client_pose(v)
+        np.testing.assert_allclose(pose.position, v.scene.view.position, atol=1e-3)  # the task view first
+        v.set_step(s + 1)
+        after = wait_until_steady(page, box)
+        changed = _changed(before, after)
+        scene_part = np.zeros_like(changed)
+        scene_part[:, :size["width"] - PANEL_PX] = True
+        block = _region(pose, moving.achieved_goal[0, s:s + 2], size, 70)
+        assert changed[block].sum() > 150, "the block's screen region did not change"
+        assert changed[scene_part & ~block].mean() < 0.002, "pixels away from the block changed"
+
+        v.scene.goal.visible = False
+        no_goal = wait_until_steady(page, box)
+        v.scene.goal.visible = True
+        ys, xs = np.nonzero(_changed(no_goal, wait_until_steady(page, box), 8)[:, :size["width"] - PANEL_PX])
+        assert len(xs) > 50, "hiding the goal changed nothing"
+        cx, cy = xs.mean() / size["width"], ys.mean() / size["height"]
+        assert 0.2 < cx < 0.8 and 0.2 < cy < 0.8, f"the goal is at ({cx:.2f}, {cy:.2f}) of the screen"
+
+    with ReplayViewer(rec, port=0, camera=False) as v, chromium() as browser:
+        v.set_episode(1)
+        v.configure_hindsight({"future", "final"}, k=4, labels=False)
+        v.set_step(12)
+        page = browser.new_page(viewport=SMALL)
+        page.goto(v.url)
+        box = canvas_box(page)
+        wait_until_steady(page, box)
+        dismiss_notifications(page)
+        plain = wait_until_steady(page, box)
+        v.configure_hindsight(labels=True, label_strategy="future")
+        v.scene.leaders.visible = False  # (a lifted label's line to its goal may cross the label below)
+        labelled = wait_until_steady(page, box)
+        page.screenshot(path=str(tmp_path / "labels.png"))
+        # One blob per label: dilating by 3 px joins a label's glyphs (a space is ~4 px) but
+        # not two labels, which the layout keeps 10 px apart.
+        blobs, n = ndimage.label(ndimage.binary_dilation(_changed(plain, labelled, 40), iterations=3))
+        sizes = ndimage.sum(np.ones_like(blobs), blobs, range(1, n + 1))
+        assert (sizes > 60).sum() == len(v.scene.label_texts), (v.scene.label_texts, sorted(sizes)[-8:])
+
+
+@pytest.mark.browser
+def test_browser_exported_html_shows_what_the_live_viewer_shows(rec: Recording, tmp_path) -> None:
+    """The exported page, in chromium: the same first view and colours as the live viewer
+    at the same step, and its timeline moves the block where the camera projects it."""
+    _need_chromium()
+    from her_lab.viewer.browser import canvas_box, chromium, dismiss_notifications, seek_export, wait_until_steady
+
+    moving, s = block_moves_once(rec), 20
+    html = export_html(moving, tmp_path / "replay.html", hindsight=())
+    with ReplayViewer(moving, port=0, camera=False) as v, chromium() as browser:
+        v.configure_hindsight(set(), labels=False)
+        v.set_step(s)
+        page = browser.new_page(viewport=SMALL)
+        page.goto(v.url)
+        box = canvas_box(page)
+        wait_until_steady(page, box)
+        dismiss_notifications(page)
+        live = wait_until_steady(page, box)
+        pose = _client_pose(v)
+
+        page.goto(html.as_uri())
+        box = canvas_box(page)
+        seek_export(page, (s + 0.5) * moving.dt)
+        wait_until_steady(page, box)
+        dismiss_notifications(page)
+        before = wait_until_steady(page, box)
+        page.screenshot(path=str(tmp_path / "exported.png"))
+        size = {"width": int(box["width"]), "height": int(box["height"])}
+        seek_export(page, (s + 1.5) * moving.dt)
+        after = wait_until_steady(page, box)
+    same = _as_canvas(before, live.shape)
+    h, w = live.shape[0] - 60, live.shape[1] - PANEL_PX  # (not the panel nor the time bar)
+    diff = np.abs(live[:h, :w].astype(np.float64) - same[:h, :w]).mean()
+    assert diff < 20, f"the export looks unlike the live viewer (mean |difference| {diff:.1f}), see {tmp_path}"
+    changed = _changed(before, after)
+    block = _region(pose, moving.achieved_goal[0, s:s + 2], size, 70)
+    rest = ~block
+    rest[-60:] = False  # the playback bar's time changes
+    assert changed[block].sum() > 150, "the exported timeline did not move the block"
+    assert changed[rest].mean() < 0.002, "the exported step changed pixels away from the block"
+
+
+def _as_canvas(img: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
+    """``img`` of one canvas as seen on a canvas of ``shape``: with the vertical field of
+    view fixed, offsets from the centre scale with the canvas height."""
+    from PIL import Image
+
+    if img.shape[:2] == shape[:2]:
+        return img
+    f = shape[0] / img.shape[0]
+    scaled = np.asarray(Image.fromarray(img).resize((round(img.shape[1] * f), shape[0])))
+    out = np.zeros(shape, np.uint8)
+    w = min(shape[1], scaled.shape[1])
+    x0, x1 = (scaled.shape[1] - w) // 2, (shape[1] - w) // 2
+    out[:, x1:x1 + w] = scaled[:, x0:x0 + w]
+    return out
 
 
 # ------------------------------------------------------------------------------ robustness

@@ -1,0 +1,113 @@
+"""Headless chromium for viewer pages: open a page, wait until its 3D canvas is drawn,
+take screenshots. Used by the browser tests and by assets/views/make_views.py.
+
+Needs the ``playwright`` package (the ``test`` extra) and Debian's /usr/bin/chromium;
+software WebGL (SwiftShader) draws the scene, slowly on a busy CPU.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+CHROMIUM = Path("/usr/bin/chromium")
+CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--use-gl=swiftshader", "--enable-unsafe-swiftshader",
+                 "--disable-background-networking", "--disable-component-update", "--disable-sync",
+                 "--no-first-run", "--disable-quic"]
+VIEWPORT = {"width": 1000, "height": 700}
+
+
+class BrowserUnavailable(RuntimeError):
+    """No chromium or no playwright here; the message says what to install."""
+
+
+@contextmanager
+def chromium() -> Iterator[Any]:
+    """A headless chromium (playwright Browser), closed on exit."""
+    if not CHROMIUM.exists():
+        raise BrowserUnavailable(f"{CHROMIUM} is missing: apt-get install -y chromium (see environment.md)")
+    try:
+        from playwright.sync_api import sync_playwright
+    except ImportError as err:
+        raise BrowserUnavailable("playwright is missing: pip install -e '.[test]'") from err
+    with sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=str(CHROMIUM), headless=True, args=CHROMIUM_ARGS)
+        try:
+            yield browser
+        finally:
+            browser.close()
+
+
+def canvas_box(page: Any, timeout_ms: float = 120_000) -> dict[str, float]:
+    """The page box (x, y, width, height in CSS px) of the largest canvas of a viser page:
+    the 3D view (viser adds a 0 x 0 one too)."""
+    page.wait_for_selector("canvas", timeout=timeout_ms)
+    boxes = page.evaluate("Array.from(document.querySelectorAll('canvas')).map(c => "
+                          "{const r = c.getBoundingClientRect(); return [r.x, r.y, r.width, r.height];})")
+    x, y, w, h = max(boxes, key=lambda b: b[2] * b[3])
+    return {"x": x, "y": y, "width": w, "height": h}
+
+
+def grab(page: Any, clip: dict[str, float] | None = None, timeout_ms: float = 120_000) -> np.ndarray:
+    """A screenshot of the page (or of ``clip``) as (H, W, 3) uint8, CSS pixels. (A page
+    screenshot, not an element's: playwright waits for an element to be "stable", which
+    a canvas redrawn by software WebGL on a busy machine may never be.)"""
+    import imageio.v3 as iio
+
+    return iio.imread(page.screenshot(clip=clip, timeout=timeout_ms, animations="disabled"))[..., :3]
+
+
+def wait_until_steady(page: Any, clip: dict[str, float] | None = None, timeout: float = 240.0, poll: float = 5.0,
+                      min_std: float = 10.0) -> np.ndarray:
+    """Poll screenshots until the scene is drawn (some contrast) and two in a row agree,
+    i.e. viser's fade-in and any pending updates are over; returns the last one.
+    Software WebGL on a busy machine needs tens of seconds, and each screenshot slows
+    the page down, so it polls rarely."""
+    deadline, last = time.monotonic() + timeout, None
+    while True:
+        img = grab(page, clip)
+        steady = last is not None and np.abs(img.astype(np.int16) - last).max() <= 8
+        if (img.std() > min_std and steady) or time.monotonic() > deadline:
+            return img
+        last = img.astype(np.int16)
+        time.sleep(poll)
+
+
+def dismiss_notifications(page: Any) -> None:
+    """Close viser's toasts (e.g. "Software WebGL rendering detected") so screenshots
+    show the scene; harmless when there are none."""
+    page.evaluate("document.querySelectorAll('.mantine-Notification-root, .mantine-Notifications-root')"
+                  ".forEach(n => n.remove())")
+
+
+def seek_export(page: Any, seconds: float) -> None:
+    """Pause an exported replay (export_html) at ``seconds`` by typing into its playback
+    time field: step s of the replay starts at s * dt."""
+    field = page.locator("input").first
+    field.fill(f"{seconds:.2f}", timeout=120_000)
+    field.press("Tab", timeout=120_000)  # leave the field: a typed space would toggle playback
+
+
+def screenshot_page(url: str, path: Path, viewport: dict[str, int] | None = None, seconds: float | None = None,
+                    timeout: float = 600.0) -> np.ndarray:
+    """Open ``url`` (a viewer or an exported .html), pause an export at ``seconds``, wait
+    until the scene is drawn and steady, and save a PNG of the page at ``path``."""
+    import imageio.v3 as iio
+
+    with chromium() as browser:
+        page = browser.new_page(viewport=viewport or VIEWPORT)
+        page.set_default_timeout(timeout * 1000)
+        page.goto(url)
+        canvas_box(page, timeout * 1000)
+        if seconds is not None:
+            seek_export(page, seconds)
+        wait_until_steady(page, timeout=timeout)
+        dismiss_notifications(page)
+        img = wait_until_steady(page, timeout=timeout)
+    iio.imwrite(path, img)
+    return img
