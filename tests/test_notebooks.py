@@ -18,8 +18,9 @@ import numpy as np
 import pytest
 import torch
 
-from her_lab import course, sample_her_batch
+from her_lab import course, critic_targets, sample_her_batch, stats
 from her_lab.her import HERBatch
+from her_lab.rollout import collect_goal_episodes, concat_episodes
 
 ROOT = Path(__file__).resolve().parent.parent
 NOTEBOOKS = sorted((ROOT / "notebooks").glob("[0-9][0-9]_*.ipynb"))
@@ -144,6 +145,207 @@ CASES = [
 ]
 
 
+# ----------------------------------------------------------------------------- the whole pieces
+def _ddpg_step(actor, critic, actor_target, critic_target, actor_opt, critic_opt, batch, gamma, *,
+               targets="target", mask=True, actor_first=False, actor_sign=1.0, zero_grad=True, buffer_actions=False):
+    """Lines 12-14 written out by hand, with one switchable mistake, for check_ddpg_update."""
+    obs, act, rew, next_obs = batch["obs"], batch["act"], batch["rew"], batch["next_obs"]
+    q_net, mu_net = (critic_target, actor_target) if targets == "target" else (critic, actor)
+
+    def critic_step():
+        with torch.no_grad():
+            y = critic_targets(rew, q_net(next_obs, mu_net(next_obs)), gamma, batch["terminated"] if mask else None)
+        if zero_grad:
+            critic_opt.zero_grad()
+        (y - critic(obs, act)).pow(2).mean().backward()
+        critic_opt.step()
+
+    def actor_step():
+        critic.requires_grad_(False)
+        loss = -actor_sign * critic(obs, act if buffer_actions else actor(obs)).mean()
+        actor_opt.zero_grad()
+        if loss.requires_grad:
+            loss.backward()
+        actor_opt.step()
+        critic.requires_grad_(True)
+
+    for step in ((actor_step, critic_step) if actor_first else (critic_step, actor_step)):
+        step()
+
+
+def _ddpg_variant(**mistake):
+    return lambda *args: _ddpg_step(*args, **mistake)
+
+
+def _tensors_ok(agent, batch):
+    return {"obs": torch.from_numpy(agent.inputs(batch.obs, batch.goal)), "act": torch.from_numpy(batch.act),
+            "rew": torch.from_numpy(batch.reward), "next_obs": torch.from_numpy(agent.inputs(batch.next_obs, batch.goal))}
+
+
+def _tensors_raw(agent, batch):
+    return {**_tensors_ok(agent, batch), "obs": torch.from_numpy(np.concatenate([batch.obs, batch.goal], -1))}
+
+
+def _tensors_next_ag(agent, batch):
+    return {**_tensors_ok(agent, batch), "next_obs": torch.from_numpy(agent.inputs(batch.next_obs, batch.next_ag))}
+
+
+def _tensors_swapped(agent, batch):
+    return {**_tensors_ok(agent, batch),
+            "obs": torch.from_numpy(np.concatenate([agent.g_norm.normalize(batch.goal),
+                                                    agent.o_norm.normalize(batch.obs)], -1))}
+
+
+def _tensors_float64(agent, batch):
+    return {**_tensors_ok(agent, batch), "rew": torch.from_numpy(batch.reward.astype(np.float64))}
+
+
+def _cycle(agent, cfg, envs, buffer, reward_fn, rng, horizon, episode_seed, *, explore=True, store=True,
+           relabel_for_norm=True, targets_every_step=False, targets=True):
+    """One cycle written out by hand, with one switchable mistake, for check_cycle."""
+    def behaviour(o, g):
+        return agent.act(o, g, explore=explore, rng=rng)
+
+    episodes = concat_episodes([collect_goal_episodes(envs, behaviour, horizon, seed=episode_seed + 7 * i)
+                                for i in range(cfg.episodes_per_cycle // cfg.num_envs)])
+    if not store:
+        return
+    slots = buffer.store(episodes)
+    fresh = sample_her_batch(buffer, len(slots) * horizon, cfg.strategy if relabel_for_norm else "none", cfg.k,
+                             reward_fn, rng, slots)
+    agent.update_normalizers(fresh)
+    for _ in range(cfg.n_batches):
+        agent.learn(sample_her_batch(buffer, cfg.batch_size, cfg.strategy, cfg.k, reward_fn, rng))
+        if targets_every_step:
+            agent.update_targets()
+    if targets and not targets_every_step:
+        agent.update_targets()
+
+
+def _cycle_variant(**mistake):
+    return lambda *args: _cycle(*args, **mistake)
+
+
+def _verdict_by_iqm(mine, baseline):
+    return "mine" if mine[0] > baseline[0] else "baseline"
+
+
+def _verdict_ok(mine, baseline):
+    return "mine" if mine[1] > baseline[2] else "baseline" if baseline[1] > mine[2] else "undecided"
+
+
+def _reward_of(batch):
+    return np.asarray(_REWARD(batch.next_ag, batch.goal, None), dtype=np.float32)
+
+
+def _sampler_reward_from_ag_t(buffer, n, rng):
+    batch = sample_her_batch(buffer, n, "future", 4, _REWARD, rng)
+    batch.reward = np.asarray(_REWARD(buffer.ag[batch.episode, batch.t], batch.goal, None), dtype=np.float32)
+    return batch
+
+
+def _sampler_wrong_next_obs(buffer, n, rng):
+    batch = sample_her_batch(buffer, n, "future", 4, _REWARD, rng)
+    batch.next_obs = buffer.obs[batch.episode, batch.t]
+    return batch
+
+
+def _sampler_as_dict(buffer, n, rng):
+    return vars(sample_her_batch(buffer, n, "future", 4, _REWARD, rng))
+
+
+_REWARD = course._fetch_reward("FetchReach-v4")
+
+WHOLE_PIECES = [
+    (course.check_ddpg_update, _ddpg_variant(), True),
+    (course.check_ddpg_update, _ddpg_variant(targets="online"), False),
+    (course.check_ddpg_update, _ddpg_variant(mask=False), False),
+    (course.check_ddpg_update, _ddpg_variant(actor_first=True), False),
+    (course.check_ddpg_update, _ddpg_variant(actor_sign=-1.0), False),
+    (course.check_ddpg_update, _ddpg_variant(zero_grad=False), False),
+    (course.check_ddpg_update, _ddpg_variant(buffer_actions=True), False),
+    (course.check_relabel_batch, lambda b, n, s, k, fn, rng: sample_her_batch(b, n, s, k, fn, rng), True),
+    (course.check_relabel_batch, lambda b, n, s, k, fn, rng: sample_her_batch(b, n, "future", k, fn, rng), False),
+    (course.check_relabel_batch,
+     lambda b, n, s, k, fn, rng: sample_her_batch(b, n, "episode" if s == "random" else s, k, fn, rng), False),
+    (course.check_relabel_batch,
+     lambda b, n, s, k, fn, rng: sample_her_batch(b, n, "future" if s == "none" else s, k, fn, rng), False),
+    (course.check_relabel_batch, lambda b, n, s, k, fn, rng: _relabel(b, n, k, fn, rng, reward_of="current"), False),
+    (course.check_goal_tensors, _tensors_ok, True),
+    (course.check_goal_tensors, _tensors_raw, False),
+    (course.check_goal_tensors, _tensors_next_ag, False),
+    (course.check_goal_tensors, _tensors_swapped, False),
+    (course.check_goal_tensors, _tensors_float64, False),
+    (course.check_cycle, _cycle_variant(), True),
+    (course.check_cycle, _cycle_variant(explore=False), False),
+    (course.check_cycle, _cycle_variant(store=False), False),
+    (course.check_cycle, _cycle_variant(relabel_for_norm=False), False),
+    (course.check_cycle, _cycle_variant(targets_every_step=True), False),
+    (course.check_cycle, _cycle_variant(targets=False), False),
+    (course.check_strategy_sampler, lambda b, n, rng: sample_her_batch(b, n, "future", 4, _REWARD, rng), True),
+    (course.check_strategy_sampler, lambda b, n, rng: sample_her_batch(b, n, "random", 1, _REWARD, rng), True),
+    (course.check_strategy_sampler, lambda b, n, rng: sample_her_batch(b, n, "none", 4, _REWARD, rng), False),
+    (course.check_strategy_sampler, _sampler_reward_from_ag_t, False),
+    (course.check_strategy_sampler, _sampler_wrong_next_obs, False),
+    (course.check_strategy_sampler, _sampler_as_dict, False),
+    (course.check_summary, lambda v: (stats.iqm(v), *stats.bootstrap_ci(v)), True),
+    (course.check_summary, lambda v: (stats.iqm(v), *stats.bootstrap_ci(v, seed=7)), True),
+    (course.check_summary, lambda v: (float(np.mean(v)), *stats.bootstrap_ci(v)), False),
+    (course.check_summary, lambda v: (float(np.median(v)), *stats.bootstrap_ci(v)), False),
+    (course.check_summary, lambda v: (stats.iqm(v), *np.percentile(v, [2.5, 97.5])), False),
+    (course.check_verdict, _verdict_ok, True),
+    (course.check_verdict, _verdict_by_iqm, False),
+    (course.check_verdict, lambda m, b: _verdict_ok(b, m), False),
+    (course.check_verdict, lambda m, b: "undecided", False),
+    (course.check_predictions, lambda: {"future": 0.9, "final": 0.5}, True),
+    (course.check_predictions, lambda: {"future": 0.9}, False),
+    (course.check_predictions, lambda: {"future": 0.9, "final": 90}, False),
+    (course.check_predictions, lambda: {"future": 0.9, "final": None}, False),
+    (course.check_predictions, lambda: [0.9, 0.5], False),
+]
+
+
+@pytest.mark.parametrize("check, answer, correct", WHOLE_PIECES)
+def test_whole_piece_checks_accept_right_and_reject_wrong_answers(check, answer, correct, capsys):
+    kwargs = {"variants": ["future", "final"]} if check is course.check_predictions else {}
+    check(answer, **kwargs)
+    out = capsys.readouterr().out.strip()
+    assert out.startswith("PASS: " if correct else "FAIL: "), out
+    assert "\n" not in out, "a check prints exactly one line"
+    if not correct:
+        with pytest.raises(AssertionError):
+            check(answer, raise_on_fail=True, **kwargs)
+
+
+@pytest.mark.parametrize("check, answer, hint", [
+    (course.check_ddpg_update, _ddpg_variant(targets="online"), "TARGET networks"),
+    (course.check_ddpg_update, _ddpg_variant(mask=False), "1 - batch['terminated']"),
+    (course.check_ddpg_update, _ddpg_variant(actor_first=True), "update the critic first"),
+    (course.check_ddpg_update, _ddpg_variant(actor_sign=-1.0), "wrong way"),
+    (course.check_ddpg_update, _ddpg_variant(zero_grad=False), "zero_grad"),
+    (course.check_ddpg_update, _ddpg_variant(buffer_actions=True), "did not move"),
+    (course.check_relabel_batch,
+     lambda b, n, s, k, fn, rng: sample_her_batch(b, n, "future" if s == "none" else s, k, fn, rng), "never relabels"),
+    (course.check_goal_tensors, _tensors_raw, "not normalised"),
+    (course.check_goal_tensors, _tensors_next_ag, "same g"),
+    (course.check_goal_tensors, _tensors_swapped, "swapped"),
+    (course.check_cycle, _cycle_variant(explore=False), "explore=True"),
+    (course.check_cycle, _cycle_variant(store=False), "buffer.store"),
+    (course.check_cycle, _cycle_variant(relabel_for_norm=False), "relabelled as the learner will see them"),
+    (course.check_cycle, _cycle_variant(targets_every_step=True), "ONCE per cycle"),
+    (course.check_cycle, _cycle_variant(targets=False), "did not move"),
+    (course.check_strategy_sampler, _sampler_reward_from_ag_t, "NEXT achieved goal"),
+    (course.check_strategy_sampler, _sampler_as_dict, "HERBatch"),
+    (course.check_summary, lambda v: (float(np.mean(v)), *stats.bootstrap_ci(v)), "plain mean"),
+    (course.check_summary, lambda v: (stats.iqm(v), *np.percentile(v, [2.5, 97.5])), "resampling the seeds"),
+    (course.check_verdict, _verdict_by_iqm, "Overlapping intervals"),
+])
+def test_whole_piece_checks_name_the_mistake(check, answer, hint, capsys):
+    check(answer)
+    out = capsys.readouterr().out
+    assert out.startswith("FAIL: ") and hint in out, out
+
+
 @pytest.mark.parametrize("check, answer, correct", CASES)
 def test_checks_accept_right_and_reject_wrong_answers(check, answer, correct, capsys):
     with np.errstate(all="ignore"):
@@ -156,10 +358,13 @@ def test_checks_accept_right_and_reject_wrong_answers(check, answer, correct, ca
             check(answer, raise_on_fail=True)
 
 
-CHECKS = sorted({check for check, _, _ in CASES}, key=lambda c: c.__name__)
+CHECKS = sorted({check for check, _, _ in CASES + WHOLE_PIECES}, key=lambda c: c.__name__)
 SOLUTIONS = {"check_soft_update": "soft_update", "check_critic_targets": "critic_targets",
              "check_future_strategy": "future_steps", "check_reward_function": "reward",
-             "check_normalize": "normalize", "check_clipped_targets": "clipped_targets", "check_her_batch": "her_batch"}
+             "check_normalize": "normalize", "check_clipped_targets": "clipped_targets", "check_her_batch": "her_batch",
+             "check_ddpg_update": "ddpg_update", "check_relabel_batch": "relabel_batch", "check_goal_tensors": "goal_tensors",
+             "check_cycle": "cycle", "check_strategy_sampler": "strategy_sampler", "check_summary": "summary",
+             "check_verdict": "verdict", "check_predictions": "reach_ablation_predictions"}
 
 
 @pytest.mark.parametrize("check", CHECKS, ids=lambda c: c.__name__)
@@ -231,7 +436,20 @@ def test_find_asset_falls_back_to_the_checkout(tmp_path, monkeypatch):
 
 # ----------------------------------------------------------------------------- committed notebooks
 def test_there_are_notebooks():
-    assert [p.name[:2] for p in NOTEBOOKS][:3] == ["01", "02", "03"]
+    assert [p.name[:2] for p in NOTEBOOKS] == ["01", "02", "03", "04", "05", "06"]
+
+
+def test_the_course_grades_twelve_exercises_and_two_predictions():
+    """Rising difficulty across the course; predictions (written before an experiment runs) count apart."""
+    names = []
+    for path in NOTEBOOKS:
+        for cell in json.loads(path.read_text())["cells"]:
+            source = "".join(cell["source"])
+            names += [line.split('"')[1] for line in source.splitlines() if line.startswith("@course.exercise(")]
+    predictions = [n for n in names if n.endswith("_predictions")]
+    assert len(names) - len(predictions) >= 12, names
+    assert len(predictions) >= 2, names
+    assert len(set(names)) == len(names), "each exercise is graded once"
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name)
