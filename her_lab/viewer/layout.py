@@ -104,7 +104,7 @@ def _overlaps(box: np.ndarray, others: list[np.ndarray], gap: float) -> bool:
 class LabelLayout:
     """Labels placed at a camera: ``positions`` (N, 3) world anchors (bottom-left of
     each label), ``boxes`` (N, 4) their screen boxes (x0, y0, x1, y1) on the layout
-    canvas, ``lifted`` (N,) whether a label was moved off its point."""
+    canvas, ``lifted`` (N,) whether a label was moved off its point (up or down)."""
 
     positions: np.ndarray
     boxes: np.ndarray
@@ -114,9 +114,10 @@ class LabelLayout:
 def layout_labels(points: np.ndarray, texts: list[str], pose: CameraPose, avoid: np.ndarray | None = None,
                   scale: float = 1.0, lift: float = 0.03, height: float = LAYOUT_HEIGHT,
                   gap: float = 10.0) -> LabelLayout:
-    """Place one label per point (N, 3), ``lift`` m above it, then raise labels along the
-    camera's up axis until no two boxes (and no box and an ``avoid`` box (M, 4), in px
-    at ``height``) come closer than ``gap`` px at ``pose``. Boxes apart at ``height`` stay apart on any
+    """Place one label per point (N, 3), ``lift`` m above it, then move labels along the
+    camera's up axis (half a line at a time, up then down, farther each try) until no
+    two boxes (and no box and an ``avoid`` box (M, 4), in px at ``height``) come closer
+    than ``gap`` px at ``pose``. Boxes apart at ``height`` stay apart on any
     taller canvas: points spread with the canvas, labels keep their pixel size."""
     n = len(texts)
     if n == 0:
@@ -130,17 +131,17 @@ def layout_labels(points: np.ndarray, texts: list[str], pose: CameraPose, avoid:
     dy = np.zeros(n)
     for i in np.argsort(-px[:, 1]):  # from the bottom of the screen up
         w, h = label_size(texts[i], scale)
-        while True:
+        for attempt in range(10_000):  # offsets 0, +h/2, -h/2, +h, -h, ... (+ is up)
+            dy[i] = (attempt + 1) // 2 * h / 2.0 * (1 if attempt % 2 else -1)
             box = np.array([px[i, 0], px[i, 1] - h - dy[i], px[i, 0] + w, px[i, 1] - dy[i]])
             if not _overlaps(box, placed, gap):
                 break
-            dy[i] += h / 2.0
         placed.append(box)
     order = np.argsort(-px[:, 1])
     boxes = np.empty((n, 4))
     boxes[order] = np.stack(placed[fixed:])
     positions = anchors + up[None] * (dy * pose.px_to_world(depth, height))[:, None]
-    return LabelLayout(positions, boxes, dy > 0)
+    return LabelLayout(positions, boxes, dy != 0)
 
 
 def disc_box(center: np.ndarray, radius: float, pose: CameraPose, height: float = LAYOUT_HEIGHT) -> np.ndarray:
