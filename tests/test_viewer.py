@@ -329,7 +329,7 @@ def test_export_video(rec: Recording, tmp_path) -> None:
 # ------------------------------------------------------------------------------ browser
 # Each test looks at the 3D scene a browser draws: a change made on the server (a step,
 # a node shown or hidden) must change the pixels where the camera says it should.
-SMALL = {"width": 800, "height": 560}
+SMALL = {"width": 1200, "height": 640}  # wide enough that the panel leaves the middle free
 PANEL_PX = 360  # the live viewer's panel floats over the right of the canvas
 
 
