@@ -24,7 +24,7 @@ class ReplayBuffer:
         self.obs = np.zeros((capacity, obs_dim), dtype=np.float32)
         self.next_obs = np.zeros((capacity, obs_dim), dtype=np.float32)
         self.act = np.zeros((capacity, act_dim), dtype=np.float32)
-        self.rew = np.zeros(capacity, dtype=np.float32)
+        self.reward = np.zeros(capacity, dtype=np.float32)
         self.terminated = np.zeros(capacity, dtype=np.float32)
         self.ptr = 0
         self.size = 0
@@ -32,10 +32,10 @@ class ReplayBuffer:
     def __len__(self) -> int:
         return self.size
 
-    def add(self, obs: np.ndarray, act: np.ndarray, rew: float, next_obs: np.ndarray, terminated: bool) -> None:
+    def add(self, obs: np.ndarray, act: np.ndarray, reward: float, next_obs: np.ndarray, terminated: bool) -> None:
         """Store one transition (Figure 1.1: "store transition (s_t, a_t, r_t, s_{t+1}) in R")."""
         i = self.ptr
-        self.obs[i], self.act[i], self.rew[i] = obs, act, rew
+        self.obs[i], self.act[i], self.reward[i] = obs, act, reward
         self.next_obs[i], self.terminated[i] = next_obs, float(terminated)
         self.ptr = (self.ptr + 1) % self.capacity
         self.size = min(self.size + 1, self.capacity)
@@ -45,17 +45,20 @@ class ReplayBuffer:
         if self.size == 0:
             raise RuntimeError("cannot sample from an empty replay buffer; add transitions first")
         idx = rng.integers(0, self.size, size=batch_size)
-        return {"obs": self.obs[idx], "act": self.act[idx], "rew": self.rew[idx],
+        return {"obs": self.obs[idx], "act": self.act[idx], "reward": self.reward[idx],
                 "next_obs": self.next_obs[idx], "terminated": self.terminated[idx]}
 
     def state_dict(self) -> dict[str, Any]:
         n = self.size
         return {"obs": self.obs[:n].copy(), "next_obs": self.next_obs[:n].copy(), "act": self.act[:n].copy(),
-                "rew": self.rew[:n].copy(), "terminated": self.terminated[:n].copy(), "ptr": self.ptr}
+                "reward": self.reward[:n].copy(), "terminated": self.terminated[:n].copy(), "ptr": self.ptr}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
-        n = len(state["rew"])
-        for key in ("obs", "next_obs", "act", "rew", "terminated"):
+        """Restore ``state_dict()``'s arrays (a state saved with the older key "rew" loads too)."""
+        if "rew" in state and "reward" not in state:
+            state = {**state, "reward": state["rew"]}
+        n = len(state["reward"])
+        for key in ("obs", "next_obs", "act", "reward", "terminated"):
             getattr(self, key)[:n] = state[key]
         self.size, self.ptr = n, int(state["ptr"])
 

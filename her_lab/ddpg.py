@@ -101,12 +101,8 @@ class DDPG:
         target_clip: tuple[float, float] | None = None,
         action_l2: float = 0.0,
         device: torch.device | str = "cpu",
-        bf16_matmuls: bool = False,
     ):
         self.device = torch.device(device)
-        # Mixed precision: the networks' matmuls in bfloat16 (AMX/AVX512-BF16 CPUs and GPUs
-        # run them several times faster); weights, losses and Adam stay float32.
-        self.bf16_matmuls = bf16_matmuls
         self.actor = actor.to(self.device)
         self.critic = critic.to(self.device)
         # Figure 1.1, line 2: targets start as exact copies.
@@ -133,16 +129,14 @@ class DDPG:
         return self.critic(o, a).cpu().numpy()
 
     def update(self, batch: Batch) -> dict[str, float]:
-        """One optimisation step on a minibatch with keys obs, act, rew, next_obs, [terminated]."""
-        obs, act, rew, next_obs = batch["obs"], batch["act"], batch["rew"], batch["next_obs"]
+        """One optimisation step on a minibatch with keys obs, act, reward, next_obs, [terminated]."""
+        obs, act, reward, next_obs = batch["obs"], batch["act"], batch["reward"], batch["next_obs"]
         # Set y_i = r_i + gamma Q'(s_{i+1}, mu'(s_{i+1})): target networks, no gradient.
         with torch.no_grad():
-            with self._precision():
-                next_q = self.critic_target(next_obs, self.actor_target(next_obs)).float()
-            y = critic_targets(rew, next_q, self.gamma, batch.get("terminated"), self.target_clip)
+            next_q = self.critic_target(next_obs, self.actor_target(next_obs))
+            y = critic_targets(reward, next_q, self.gamma, batch.get("terminated"), self.target_clip)
         # Update the critic by minimising L = 1/N sum (y_i - Q(s_i, a_i))^2.
-        with self._precision():
-            q = self.critic(obs, act).float()
+        q = self.critic(obs, act)
         loss_q = critic_loss(q, y)
         self.critic_opt.zero_grad(set_to_none=True)
         loss_q.backward()
@@ -150,11 +144,9 @@ class DDPG:
         # Update the actor with the sampled policy gradient. Q is frozen so that this
         # step moves only theta^mu (and skips computing gradients nobody uses).
         self.critic.requires_grad_(False)
-        with self._precision():
-            pi = self.actor(obs)
-            q_of_pi = self.critic(obs, pi)
-        half_range = self.actor.scale.half_range
-        loss_pi = actor_loss(q_of_pi.float(), pi.float() / half_range, self.action_l2)
+        pi = self.actor(obs)
+        q_of_pi = self.critic(obs, pi)
+        loss_pi = actor_loss(q_of_pi, pi / self.actor.scale.half_range, self.action_l2)
         self.actor_opt.zero_grad(set_to_none=True)
         loss_pi.backward()
         self.actor_opt.step()
@@ -166,9 +158,6 @@ class DDPG:
             "mean_q": q.detach().mean().item(),
             "q_std": q.detach().std(correction=0).item(),
         }
-
-    def _precision(self) -> Any:
-        return torch.autocast(self.device.type, dtype=torch.bfloat16, enabled=self.bf16_matmuls)
 
     def update_targets(self, tau: float) -> None:
         """Figure 1.1, last lines: soft-update both target networks."""

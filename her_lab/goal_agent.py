@@ -16,6 +16,7 @@ import torch
 from her_lab.config import HERConfig
 from her_lab.ddpg import DDPG
 from her_lab.her import HERBatch
+from her_lab.mixed_precision import BF16MatmulDDPG
 from her_lab.networks import MLPActor, MLPCritic, PaperActor, PaperCritic
 from her_lab.normalizer import IdentityNormalizer, Normalizer
 
@@ -57,9 +58,10 @@ class GoalAgent:
             actor = MLPActor(in_dim, low, high, cfg.hidden_sizes)
             critic = MLPCritic(in_dim, low.numel(), cfg.hidden_sizes, (high - low) / 2)
         clip = (-1.0 / (1.0 - cfg.gamma), 0.0) if cfg.clip_return else None
-        self.ddpg = DDPG(actor, critic, actor_lr=cfg.actor_lr, critic_lr=cfg.critic_lr,
-                         gamma=cfg.gamma, critic_weight_decay=cfg.critic_weight_decay, target_clip=clip,
-                         action_l2=cfg.action_l2, device=device, bf16_matmuls=cfg.bf16_matmuls)
+        learner = BF16MatmulDDPG if cfg.bf16_matmuls else DDPG  # (her_lab.mixed_precision)
+        self.ddpg = learner(actor, critic, actor_lr=cfg.actor_lr, critic_lr=cfg.critic_lr,
+                            gamma=cfg.gamma, critic_weight_decay=cfg.critic_weight_decay, target_clip=clip,
+                            action_l2=cfg.action_l2, device=device)
 
     # ------------------------------------------------------------------ inputs
     def inputs(self, obs: np.ndarray, goal: np.ndarray) -> np.ndarray:
@@ -111,7 +113,7 @@ class GoalAgent:
         tensors = {
             "obs": torch.from_numpy(self.inputs(batch.obs, batch.goal)).to(dev),
             "act": torch.from_numpy(batch.act).to(dev),
-            "rew": torch.from_numpy(batch.reward).to(dev),
+            "reward": torch.from_numpy(batch.reward).to(dev),
             "next_obs": torch.from_numpy(self.inputs(batch.next_obs, batch.goal)).to(dev),
         }
         if terminal_step is not None:

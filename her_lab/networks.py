@@ -81,7 +81,7 @@ class PaperCritic(nn.Module):
 
 
 class Float32Linear(nn.Linear):
-    """A Linear that stays float32 under bf16 autocast (``HERConfig.bf16_matmuls``).
+    """A Linear that stays float32 under bf16 autocast (``HERConfig.bf16_matmuls``, ``her_lab.mixed_precision``).
 
     For an MLP's first and last layers. The last one writes Q-values and actions: in
     bfloat16 (8 bits of mantissa) a Q between -4 and -8 moves in steps of 0.03, while on
@@ -100,9 +100,9 @@ def mlp(in_dim: int, hidden: tuple[int, ...], out_dim: int) -> nn.Sequential:
     """Linear -> ReLU for each hidden width, then a linear output layer.
 
     The ReLUs work in place on their Linear's output (which nothing else keeps): the same
-    numbers, one tensor allocation less per layer (1.04x and 1.13x faster batch-512
-    updates in two A/B measurements on a loaded machine: a few percent). The first and last
-    layers are ``Float32Linear``: only the hidden layers' matmuls go to bf16 when it is on.
+    numbers, one tensor allocation less per layer (benchmarks/RESULTS.md, Performance). The
+    first and last layers are ``Float32Linear``: only the hidden layers' matmuls go to bf16
+    when it is on.
     """
     layers: list[nn.Module] = []
     for i, width in enumerate(hidden):

@@ -42,7 +42,7 @@ def collect_goal_episodes(
     ``success`` (N,), read from info["is_success"] at the last step.
     """
     o, _ = vec_env.reset(seed=seed)
-    obs, ag, g, act, rew = [o["observation"]], [o["achieved_goal"]], [], [], []
+    obs, ag, g, act, rewards = [o["observation"]], [o["achieved_goal"]], [], [], []
     info: dict = {}
     for _ in range(horizon):
         goal = o["desired_goal"]
@@ -52,11 +52,11 @@ def collect_goal_episodes(
         ag.append(o["achieved_goal"])
         g.append(goal)
         act.append(a)
-        rew.append(r)
+        rewards.append(r)
     success = np.asarray(info.get("is_success", np.zeros(vec_env.num_envs)), dtype=np.float32)
     return {
         "obs": np.stack(obs, 1), "ag": np.stack(ag, 1), "g": np.stack(g, 1),
-        "act": np.stack(act, 1).astype(np.float32), "reward": np.stack(rew, 1).astype(np.float32),
+        "act": np.stack(act, 1).astype(np.float32), "reward": np.stack(rewards, 1).astype(np.float32),
         "success": success,
     }
 

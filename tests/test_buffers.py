@@ -9,7 +9,7 @@ def test_replay_wraps_around_oldest_first():
     for i in range(5):
         buf.add(np.array([i]), np.array([0.0]), float(i), np.array([i + 1]), i == 4)
     assert len(buf) == 3
-    assert sorted(buf.rew.tolist()) == [2.0, 3.0, 4.0]  # 0 and 1 were overwritten
+    assert sorted(buf.reward.tolist()) == [2.0, 3.0, 4.0]  # 0 and 1 were overwritten
     assert buf.ptr == 2
     assert buf.terminated[1] == 1.0
 
@@ -19,10 +19,23 @@ def test_replay_sampling_is_uniform_and_consistent(rng):
     for i in range(10):
         buf.add(np.array([i, i]), np.array([i]), float(i), np.array([i + 1, i + 1]), False)
     batch = buf.sample(5000, rng)
-    assert set(batch["rew"].astype(int)) == set(range(10))
+    assert set(batch["reward"].astype(int)) == set(range(10))
     assert np.allclose(batch["next_obs"][:, 0], batch["obs"][:, 0] + 1)
-    counts = np.bincount(batch["rew"].astype(int))
+    counts = np.bincount(batch["reward"].astype(int))
     assert counts.min() > 400
+
+
+def test_replay_state_round_trip_and_the_older_reward_key():
+    buf = ReplayBuffer(1, 1, capacity=4)
+    for i in range(3):
+        buf.add(np.array([i]), np.array([0.5]), float(-i), np.array([i + 1]), False)
+    state = buf.state_dict()
+    older = {("rew" if k == "reward" else k): v for k, v in state.items()}  # as saved before the rename
+    for saved in (state, older):
+        other = ReplayBuffer(1, 1, capacity=4)
+        other.load_state_dict(saved)
+        assert len(other) == 3 and other.ptr == 3
+        assert np.array_equal(other.reward, buf.reward) and np.array_equal(other.obs, buf.obs)
 
 
 def test_replay_empty_sample_error(rng):

@@ -5,6 +5,7 @@ import pytest
 import torch
 
 from her_lab.ddpg import DDPG, actor_loss, critic_loss, critic_targets, soft_update
+from her_lab.mixed_precision import BF16MatmulDDPG, bf16_forward_passes
 from her_lab.networks import MLPActor, MLPCritic, PaperActor, PaperCritic, mlp
 
 
@@ -85,7 +86,7 @@ def _agent(seed: int) -> DDPG:
 def _batch(seed: int) -> dict:
     g = torch.Generator().manual_seed(seed)
     return {"obs": torch.randn(16, 3, generator=g), "act": torch.rand(16, 1, generator=g) * 2 - 1,
-            "rew": torch.randn(16, generator=g), "next_obs": torch.randn(16, 3, generator=g),
+            "reward": torch.randn(16, generator=g), "next_obs": torch.randn(16, 3, generator=g),
             "terminated": torch.zeros(16)}
 
 
@@ -124,10 +125,16 @@ def test_state_dict_round_trip():
     assert a.update(_batch(1)) == b.update(_batch(1))
 
 
+def _bf16_agent(seed: int) -> BF16MatmulDDPG:
+    torch.manual_seed(seed)
+    low, high = torch.tensor([-1.0]), torch.tensor([1.0])
+    return BF16MatmulDDPG(PaperActor(3, low, high, (32, 32)), PaperCritic(3, 1, (32, 32)),
+                          actor_lr=1e-3, critic_lr=1e-3, gamma=0.99)
+
+
 def test_bf16_matmuls_track_the_float32_update():
     """Mixed precision changes the rounding, not the algorithm: same losses to ~1%, and it still learns."""
-    exact, mixed = _agent(3), _agent(3)
-    mixed.bf16_matmuls = True
+    exact, mixed = _agent(3), _bf16_agent(3)
     batch = _batch(5)
     a, b = exact.update(batch), mixed.update(batch)
     for key in ("critic_loss", "actor_loss", "mean_q"):
@@ -137,6 +144,23 @@ def test_bf16_matmuls_track_the_float32_update():
     for _ in range(200):
         last = mixed.update(batch)["critic_loss"]
     assert last < 0.5 * first
+
+
+def test_bf16_forward_passes_only_inside_the_update():
+    """Acting stays float32 and the networks keep no hooks: bf16 is a wrapper around the update."""
+    exact, mixed = _agent(3), _bf16_agent(3)
+    mixed.update(_batch(5))
+    for net in (mixed.actor, mixed.critic, mixed.actor_target, mixed.critic_target):
+        assert not net._forward_hooks and not net._forward_pre_hooks
+    mixed.load_state_dict(exact.state_dict())
+    obs = np.random.default_rng(0).standard_normal((4, 3)).astype(np.float32)
+    assert np.array_equal(mixed.act(obs), exact.act(obs))
+    # the hidden layers ran in bfloat16 under the wrapper, and what comes out is float32
+    seen = []
+    mixed.critic.fc2.register_forward_hook(lambda m, i, o: seen.append(o.dtype))
+    with bf16_forward_passes(mixed.critic):
+        q = mixed.critic(torch.randn(5, 3), torch.randn(5, 1))
+    assert seen == [torch.bfloat16] and q.dtype == torch.float32
 
 
 def test_under_bf16_only_the_hidden_layers_leave_float32():
@@ -178,7 +202,7 @@ def test_critic_target_uses_the_target_networks():
     agent = _agent_with_distinct_targets(2)
     batch = _batch(7)
     batch["terminated"] = (torch.arange(16) % 4 == 0).float()  # a few true terminals
-    obs, act, rew, next_obs, done = (batch[k] for k in ("obs", "act", "rew", "next_obs", "terminated"))
+    obs, act, rew, next_obs, done = (batch[k] for k in ("obs", "act", "reward", "next_obs", "terminated"))
 
     def loss_with(actor, critic):
         with torch.no_grad():
@@ -204,7 +228,7 @@ def test_actor_step_does_not_move_the_critic():
         batch = _batch(20 + i)
         with torch.no_grad():
             next_q = agent.critic_target(batch["next_obs"], agent.actor_target(batch["next_obs"]))
-            y = batch["rew"] + agent.gamma * (1 - batch["terminated"]) * next_q
+            y = batch["reward"] + agent.gamma * (1 - batch["terminated"]) * next_q
         opt.zero_grad()
         ((y - critic(batch["obs"], batch["act"])) ** 2).mean().backward()
         opt.step()
@@ -221,7 +245,7 @@ def test_actor_loss_leaves_no_gradient_in_the_critic():
     batch = _batch(3)
     with torch.no_grad():
         next_q = agent.critic_target(batch["next_obs"], agent.actor_target(batch["next_obs"]))
-        y = batch["rew"] + agent.gamma * next_q  # (nothing terminates in _batch)
+        y = batch["reward"] + agent.gamma * next_q  # (nothing terminates in _batch)
     reference = copy.deepcopy(agent.critic)
     ((y - reference(batch["obs"], batch["act"])) ** 2).mean().backward()
     agent.update(batch)
