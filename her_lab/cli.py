@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import enum
 import json
 import os
 import shlex
@@ -73,7 +74,7 @@ def build_parser() -> argparse.ArgumentParser:
     ddpg.add_argument("--steps", type=_positive, default=None, help="environment steps to train for")
     ddpg.add_argument("--noise", choices=("ou", "gaussian"), default=None)
     her = train.add_argument_group("HER only")
-    her.add_argument("--strategy", choices=[s.value for s in GoalStrategy], default=None)
+    her.add_argument("--strategy", type=GoalStrategy, choices=list(GoalStrategy), default=None)
     her.add_argument("--k", type=_nonnegative, default=None, help="hindsight goals per transition")
     her.add_argument("--epochs", type=_positive, default=None)
     her.add_argument("--cycles", type=_positive, default=None, help="cycles per epoch")
@@ -192,9 +193,15 @@ def _apply_overrides(cfg, assignments: list[str]):
                 value = {"true": True, "false": False, "1": True, "0": False}[raw.lower()]
             elif isinstance(current, tuple):
                 value = tuple(int(x) for x in raw.split(","))
+            elif isinstance(current, enum.Enum):
+                value = type(current).parse(raw)  # GoalStrategy, NoiseKind: the error names the choices
             else:
                 value = type(current)(raw)
-        except (KeyError, ValueError):
+        except ValueError as err:
+            if isinstance(current, enum.Enum):
+                raise UsageError(f"--set {text!r}: {err}") from None
+            raise UsageError(f"--set {text!r}: {raw!r} is not a valid {type(current).__name__}") from None
+        except KeyError:
             raise UsageError(f"--set {text!r}: {raw!r} is not a valid {type(current).__name__}") from None
         changes[name] = value
     try:

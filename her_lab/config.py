@@ -9,9 +9,11 @@ get a configuration.
 from __future__ import annotations
 
 import dataclasses
+import enum
 from dataclasses import dataclass
 from typing import Any
 
+from her_lab.her import GoalStrategy, relabel_probability
 from her_lab.noise import NoiseKind
 
 
@@ -118,8 +120,8 @@ class HERConfig:
     clip_return: bool = True
     """Clip critic targets to [-1/(1-gamma), 0], the range of a -1/0 reward."""
     # --- hindsight (report section 1.2) ---
-    strategy: str = "future"
-    """Goal strategy: final, future, episode, random or none."""
+    strategy: GoalStrategy = GoalStrategy.FUTURE
+    """Goal strategy (``her.GoalStrategy``); a name such as "final" is taken too."""
     k: int = 4
     """Extra goals per transition: a sample is relabelled with probability 1 - 1/(1+k)."""
     moved_share: float = 0.0
@@ -165,17 +167,20 @@ class HERConfig:
     terminal_on_timeout: bool = False
     """Ablation only: wrongly treat the last step of each episode as terminal."""
     torch_threads: int = 2
+    # --- speed-ups: the same algorithm, faster (the tuned presets turn fetch_lookups on) ---
     bf16_matmuls: bool = False
-    """Mixed precision for the updates: the hidden layers' matmuls in bfloat16 (torch.autocast);
-    first and last layers, weights, losses and Adam in float32. 1.3x faster updates on an
-    AMX CPU (slower without AVX512-BF16/AMX). Three Push seeds each, at 400k steps: bf16 0.84,
-    0.83, 0.15; float32 0.94, 0.19, 0.67. Seed spread swamps any difference, and results
-    would depend on the CPU, so it is off by default (benchmarks/RESULTS.md, Performance)."""
+    """Mixed precision for the updates (``mixed_precision.BF16MatmulDDPG``): the hidden layers'
+    matmuls in bfloat16; first and last layers, weights, losses and Adam in float32. Off by
+    default: its rounding changes the results, and CPUs without AVX512-BF16 or AMX run it
+    slower than float32 (benchmarks/RESULTS.md, Performance)."""
+    fetch_lookups: bool = False
+    """Fetch envs whose gymnasium-robotics helpers look each name up once
+    (``her_lab.fetch_lookups``): bit-identical episodes, more env steps/s
+    (benchmarks/RESULTS.md, Performance); an env it cannot stand in for is an error."""
 
     def __post_init__(self) -> None:
-        from her_lab.her import GoalStrategy
-
-        GoalStrategy.parse(self.strategy)  # raises a clear error for an unknown name
+        # a name ("future", from the CLI or an older config.json) becomes the enum; an unknown one raises
+        object.__setattr__(self, "strategy", GoalStrategy.parse(self.strategy))
         if not self.hidden_sizes or min(self.hidden_sizes) < 1:
             raise ValueError(f"hidden_sizes must be one or more positive widths, e.g. 256,256,256; got {self.hidden_sizes}")
         if self.networks not in ("mlp", "paper"):
@@ -210,8 +215,6 @@ class HERConfig:
     @property
     def relabel_probability(self) -> float:
         """1 - 1/(1+k): the share of sampled transitions that get a hindsight goal."""
-        from her_lab.her import relabel_probability
-
         return relabel_probability(self.strategy, self.k)
 
     def replace(self, **changes: Any) -> "HERConfig":
@@ -258,7 +261,7 @@ HER_PRESETS: dict[str, HERConfig] = {
     "report": _PAPER_HER.replace(
         cycles=10, epochs=70, envs_per_worker=0,  # her_lab's budget and test schedule, a cycle in one round
         networks="paper", hidden_sizes=(400, 300), critic_weight_decay=1e-2, gamma=0.99,  # its DDPG section
-        strategy="final", k=1,  # "the chosen goal is the final one of each episode"
+        strategy=GoalStrategy.FINAL, k=1,  # "the chosen goal is the final one of each episode"
         normalize=False, terminal_on_timeout=True, clip_return=False, random_eps=0.0, action_l2=0.0,  # assumed
     ),
 }
@@ -266,6 +269,7 @@ HER_PRESETS: dict[str, HERConfig] = {
 # Tuned presets: many parallel episodes per cycle for data diversity (DESIGN.md), large
 # batches because a big matmul is cheaper per sample on a CPU than many small ones.
 _FAST_HER = HERConfig(
+    fetch_lookups=True,  # the same episodes, more env steps/s (her_lab.fetch_lookups)
     episodes_per_cycle=16,
     envs_per_worker=0,  # all of a cycle's episodes in one round (16 on 2 workers: 8 each)
     n_batches=40,
@@ -311,7 +315,7 @@ def config_to_dict(cfg: DDPGConfig | HERConfig) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for f in dataclasses.fields(cfg):
         v = getattr(cfg, f.name)
-        out[f.name] = v.value if isinstance(v, NoiseKind) else list(v) if isinstance(v, tuple) else v
+        out[f.name] = v.value if isinstance(v, enum.Enum) else list(v) if isinstance(v, tuple) else v
     return out
 
 
@@ -327,6 +331,8 @@ def config_from_dict(kind: str, data: dict[str, Any]) -> DDPGConfig | HERConfig:
         kwargs["hidden_sizes"] = tuple(kwargs["hidden_sizes"])
     if "noise" in kwargs:
         kwargs["noise"] = NoiseKind(kwargs["noise"])
+    if "strategy" in kwargs:
+        kwargs["strategy"] = GoalStrategy.parse(kwargs["strategy"])
     return cls(**kwargs)
 
 

@@ -119,20 +119,7 @@ def make_env(env_id: str, render_mode: str | None = None, **kwargs: Any) -> gym.
     if not is_goal_env_id(env_id):
         return gym.make(env_id, render_mode=render_mode, **kwargs)
     _register_robotics()
-    env = gym.make(env_id, render_mode=render_mode, **kwargs)
-    _cache_name_lookups(env)
-    return env
-
-
-def _cache_name_lookups(env: gym.Env) -> None:
-    """Install ``FetchLookups`` in a Fetch env; an env laid out differently keeps the stock helpers."""
-    from her_lab.fetch_lookups import FetchLookups
-
-    u = env.unwrapped
-    try:
-        u._utils = FetchLookups(u._utils, import_mujoco(), u.model, u._model_names.joint_names)
-    except (AttributeError, ValueError):
-        pass
+    return gym.make(env_id, render_mode=render_mode, **kwargs)
 
 
 def check_goal_env(env: gym.Env) -> None:
@@ -196,7 +183,8 @@ class GraspedStart(gym.Wrapper):
 
 
 def make_vector_env(
-    env_id: str, num_envs: int, seed: int, grasped_start_prob: float = 0.0, workers: int | None = None
+    env_id: str, num_envs: int, seed: int, grasped_start_prob: float = 0.0, workers: int | None = None,
+    fetch_lookups: bool = False,
 ) -> gym.vector.VectorEnv:
     """``num_envs`` copies of a goal env, stepped together by ``workers`` processes.
 
@@ -205,7 +193,8 @@ def make_vector_env(
     W > 1, this process steps one share of the envs and W - 1 worker processes the others
     (``her_lab.env_pool.GoalEnvPool``).
     Auto-reset is disabled: Fetch episodes all last exactly T steps, so the loop resets
-    every env together and keeps s_T, the final state HER needs.
+    every env together and keeps s_T, the final state HER needs. ``fetch_lookups``: the
+    opt-in speed-up of ``her_lab.fetch_lookups`` in every env (the same episodes, faster).
     """
     check_env_id(env_id)
     if workers is None:
@@ -219,6 +208,10 @@ def make_vector_env(
                 signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl+C is the parent's to handle
                 torch.set_num_threads(1)  # one core per worker; the learner's threads stay as they are
             env = make_env(env_id)
+            if fetch_lookups:
+                from her_lab.fetch_lookups import use_fetch_lookups
+
+                use_fetch_lookups(env)
             if grasped_start_prob > 0:
                 env = GraspedStart(env, grasped_start_prob)
             env.action_space.seed(seed + rank)

@@ -1,14 +1,17 @@
-"""gymnasium-robotics' ``mujoco_utils`` helpers for one Fetch env, with every name looked up once.
+"""Opt-in speed-up (``HERConfig.fetch_lookups``): gymnasium-robotics' ``mujoco_utils`` helpers
+for one Fetch env, with every name looked up once.
 
 A Fetch env builds each step from small helpers that take a *name* ("robot0:grip",
 "object0", a joint) and look it up in the MuJoCo model on every call: about 30 lookups
 per step, a Python loop over the weld constraints and two splits of every action.
-``FetchLookups`` stands in for the ``mujoco_utils`` module inside one env
-(``env.unwrapped._utils``) and does the same arithmetic on the same arrays with the ids,
-addresses and welds found once. The episodes are bit-identical to the stock env's
-(``tests/test_envs.py``); only the Python around ``mj_step`` gets shorter
-(benchmarks/RESULTS.md, Performance). A call it cannot answer the same way (another
-model, another joint list, a model with actuators) goes to the stock helper.
+``use_fetch_lookups(env)`` puts a ``FetchLookups`` in place of the ``mujoco_utils`` module
+inside one env (``env.unwrapped._utils``, a private attribute of gymnasium-robotics 1.4),
+which does the same arithmetic on the same arrays with the ids, addresses and welds found
+once. The episodes are bit-identical to the stock env's (``tests/test_envs.py``); only the
+Python around ``mj_step`` gets shorter (benchmarks/RESULTS.md, Performance). A call it
+cannot answer the same way (another model, another joint list, a model with actuators)
+goes to the stock helper; an env it cannot stand in for at all is an error, never a
+silent fallback.
 """
 
 from __future__ import annotations
@@ -16,7 +19,29 @@ from __future__ import annotations
 from types import ModuleType
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
+
+
+def use_fetch_lookups(env: gym.Env) -> gym.Env:
+    """Install ``FetchLookups`` in a gymnasium-robotics Fetch env, in place; returns ``env``.
+
+    Raises ValueError, naming the fix, for an env whose helpers it cannot stand in for.
+    """
+    import mujoco  # (imported already: the env runs on it)
+
+    u = env.unwrapped
+    name = env.spec.id if env.spec else type(u).__name__
+    utils = getattr(u, "_utils", None)
+    if not isinstance(utils, ModuleType) or not hasattr(u, "_model_names"):
+        raise ValueError(f"fetch_lookups: {name} is not a gymnasium-robotics Fetch env with its stock "
+                         "mujoco_utils helpers; turn it off (--set fetch_lookups=false)")
+    try:
+        u._utils = FetchLookups(utils, mujoco, u.model, u._model_names.joint_names)
+    except ValueError as err:
+        raise ValueError(f"fetch_lookups cannot stand in for the helpers of {name} ({err}); "
+                         "turn it off (--set fetch_lookups=false)") from None
+    return env
 
 
 class FetchLookups:

@@ -89,8 +89,8 @@ def train_her(
         runs.write_config({"algo": "her", "env_id": env_id, "seed": seed, "command": command,
                            "config": config_to_dict(cfg)}, run_dir / runs.CONFIG)
 
-    train_envs = make_vector_env(env_id, cfg.num_envs, seed, cfg.grasped_start_prob, cfg.workers)
-    test_envs = make_vector_env(env_id, cfg.num_envs, seed + 1, workers=cfg.workers)
+    train_envs = make_vector_env(env_id, cfg.num_envs, seed, cfg.grasped_start_prob, cfg.workers, cfg.fetch_lookups)
+    test_envs = make_vector_env(env_id, cfg.num_envs, seed + 1, workers=cfg.workers, fetch_lookups=cfg.fetch_lookups)
     bar = tqdm(total=cfg.epochs * cfg.cycles, initial=start_epoch * cfg.cycles, disable=not progress,
                desc=f"HER {env_id}", unit="cycle", file=sys.stdout, dynamic_ncols=True)
     t0 = time.perf_counter() - wall_offset

@@ -1,8 +1,13 @@
+import json
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 from her_lab.config import HERConfig, config_from_dict, config_to_dict, ddpg_preset, her_preset
 from her_lab.noise import NoiseKind
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_ddpg_paper_preset_is_the_reports_numbers():
@@ -47,6 +52,24 @@ def test_config_dict_round_trip():
         config_from_dict("her", {"lr": 1})
 
 
+def test_strategy_is_a_goal_strategy_and_older_configs_still_load():
+    from her_lab.her import GoalStrategy
+    from her_lab.runs import load_checkpoint
+
+    assert HERConfig().strategy is GoalStrategy.FUTURE
+    assert HERConfig(strategy="final").strategy is GoalStrategy.FINAL  # a name, as config.json has it
+    assert her_preset("FetchPush-v4").replace(strategy="none").strategy is GoalStrategy.NONE
+    data = config_to_dict(her_preset("FetchPush-v4", "report"))
+    assert data["strategy"] == "final" and type(data["strategy"]) is str  # JSON as before
+    assert config_from_dict("her", data).strategy is GoalStrategy.FINAL
+    for path in sorted(ROOT.glob("assets/checkpoints/Fetch*/config.json")):  # shipped runs' config.json
+        saved = json.loads(path.read_text())["config"]
+        assert isinstance(saved["strategy"], str)
+        assert config_from_dict("her", saved).strategy is GoalStrategy.parse(saved["strategy"])
+    ckpt = load_checkpoint(ROOT / "assets" / "checkpoints" / "FetchReach-v4.pt")
+    assert config_from_dict("her", ckpt["config"]).strategy is GoalStrategy.FUTURE
+
+
 def test_a_cycle_splits_evenly_over_the_envs():
     with pytest.raises(ValueError, match=r"multiple of workers x envs_per_worker \(2 x 3\)"):
         her_preset("FetchPush-v4").replace(envs_per_worker=3)
@@ -64,13 +87,14 @@ def test_a_cycle_splits_evenly_over_the_envs():
 
 def test_report_preset_is_the_report_read_literally():
     from her_lab.goal_agent import GoalAgent
+    from her_lab.her import GoalStrategy
     from her_lab.networks import PaperCritic
 
     cfg = her_preset("FetchPickAndPlace-v4", "report")
     # what the report says: its HER loop, `final` with one extra goal, its DDPG networks
     assert (cfg.episodes_per_cycle, cfg.n_batches, cfg.batch_size, cfg.polyak) == (16, 40, 128, 0.95)
     assert (cfg.actor_lr, cfg.critic_lr, cfg.buffer_size, cfg.gamma) == (1e-3, 1e-3, 1_000_000, 0.99)
-    assert (cfg.strategy, cfg.k, cfg.relabel_probability) == ("final", 1, 0.5)
+    assert (cfg.strategy, cfg.k, cfg.relabel_probability) == (GoalStrategy.FINAL, 1, 0.5)
     assert (cfg.networks, cfg.hidden_sizes, cfg.critic_weight_decay) == ("paper", (400, 300), 1e-2)
     # what it does not say, assumed with the plain choice of its time
     assert not cfg.normalize and cfg.terminal_on_timeout and not cfg.clip_return

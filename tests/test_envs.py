@@ -14,7 +14,9 @@ from her_lab.envs import (
     check_mujoco_version,
     import_mujoco,
     make_env,
+    make_vector_env,
 )
+from her_lab.fetch_lookups import use_fetch_lookups
 
 
 def test_unknown_env_id_lists_supported():
@@ -170,10 +172,8 @@ def test_grasped_start_puts_the_block_between_the_fingers():
 
 @pytest.mark.parametrize("env_id", ["FetchReach-v4", "FetchPush-v4", "FetchPickAndPlace-v4"])
 def test_cached_lookups_give_bit_identical_episodes(env_id):
-    import gymnasium as gym
-
-    fast = make_env(env_id)  # (which registers the robotics envs)
-    stock = gym.make(env_id)  # the same env with gymnasium-robotics' own helpers
+    stock = make_env(env_id)  # gymnasium-robotics' own helpers
+    fast = use_fetch_lookups(make_env(env_id))
     assert type(fast.unwrapped._utils).__name__ == "FetchLookups"
     assert type(stock.unwrapped._utils).__name__ == "module"
     actions = np.random.default_rng(0).uniform(-1, 1, (120, 4)).astype(np.float32)
@@ -198,7 +198,7 @@ def test_cached_lookups_answer_other_questions_like_the_stock_helpers():
     import gymnasium_robotics.utils.mujoco_utils as stock_utils
     import mujoco
 
-    env = make_env("FetchPickAndPlace-v4")
+    env = use_fetch_lookups(make_env("FetchPickAndPlace-v4"))
     env.reset(seed=0)
     u = env.unwrapped
     utils, model, data = u._utils, u.model, u.data
@@ -221,6 +221,20 @@ def test_cached_lookups_answer_other_questions_like_the_stock_helpers():
         utils.set_joint_qpos(model, data, "nothing", 0.0)
     with pytest.raises(AssertionError, match="incorrect shape"):
         utils.set_joint_qpos(model, data, "object0:joint", [0.0, 1.0])
+
+
+def test_fetch_lookups_are_opt_in_and_fail_loudly():
+    envs = make_vector_env("FetchReach-v4", 2, seed=0, workers=1)
+    assert all(type(e.unwrapped._utils).__name__ == "module" for e in envs.envs)  # off by default
+    envs.close()
+    envs = make_vector_env("FetchReach-v4", 2, seed=0, workers=1, fetch_lookups=True)
+    assert all(type(e.unwrapped._utils).__name__ == "FetchLookups" for e in envs.envs)
+    envs.close()
+    with pytest.raises(ValueError, match="Pendulum-v1 is not a gymnasium-robotics Fetch env.*fetch_lookups=false"):
+        use_fetch_lookups(make_env("Pendulum-v1"))
+    twice = use_fetch_lookups(make_env("FetchReach-v4"))
+    with pytest.raises(ValueError, match="stock"):
+        use_fetch_lookups(twice)
 
 
 def test_acting_runs_on_one_torch_thread_and_restores_the_count():
