@@ -66,6 +66,10 @@ lab: $(STAMP)
 	# --allow-root: JupyterLab refuses root (containers, CI) without it; for anyone else it does nothing.
 	$(BIN)/jupyter lab --no-browser --allow-root --notebook-dir=notebooks $(LAB_ARGS)
 
+## make bench: env steps/s and updates/s against the machine's floors (benchmarks/RESULTS.md, Performance)
+bench: $(STAMP)
+	$(BIN)/python -m benchmarks.throughput --out benchmarks/results/throughput.json
+
 ## make view: the shipped FetchPickAndPlace agent in the 3D viewer
 view: $(STAMP)
 	$(BIN)/her-lab view assets/checkpoints/FetchPickAndPlace-v4.pt --episodes 5

@@ -1,6 +1,6 @@
 """Goal-strategy (and other) ablations at an equal budget, each a real `her-lab train` run.
 
-    python benchmarks/ablation.py FetchPush-v4 --variants future final episode random none \
+    python -m benchmarks.ablation FetchPush-v4 --variants future final episode random none \
         --seeds 0 1 --epochs 10 --out assets/ablations
 
 Each variant is a set of `her-lab train` flags; runs land in OUT/ENV/VARIANT-seedS/ and the

@@ -35,6 +35,14 @@ def seconds_of_random_steps(env: Any, steps: int, action_shape: tuple[int, ...],
     return elapsed
 
 
+def preset_env(env_id: str) -> Any:
+    """A Fetch env as her_lab's tuned presets step it: ``make_env`` with ``fetch_lookups`` on."""
+    from her_lab.envs import make_env
+    from her_lab.fetch_lookups import use_fetch_lookups
+
+    return use_fetch_lookups(make_env(env_id))
+
+
 def whole_episodes(env_steps: int, num_envs: int) -> int:
     """Vector steps for about ``env_steps`` env steps, in whole 50-step episodes."""
     return 50 * max(1, round(env_steps / (50 * num_envs)))

@@ -7,8 +7,8 @@ minutes, so two separate throughput.py runs cannot compare two versions; this al
 them, repeat after repeat, with the same random actions, and reports the median of the
 per-pair ratios. ``--workers 1`` steps every env in this process.
 
-    python benchmarks/env_pool_ab.py --before dd86348 --repeats 8
-    python benchmarks/env_pool_ab.py --module envs --before 368c25b --workers 1 2 --envs-per-worker 1 8
+    python -m benchmarks.env_pool_ab --before dd86348 --repeats 8
+    python -m benchmarks.env_pool_ab --module envs --before 368c25b --workers 1 2 --envs-per-worker 1 8
 """
 
 from __future__ import annotations
@@ -25,8 +25,8 @@ from typing import Any
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 import torch  # noqa: E402
-from common import spread, vector_env_steps_per_second, whole_episodes, write_result  # noqa: E402
 
+from benchmarks.common import preset_env, spread, vector_env_steps_per_second, whole_episodes, write_result  # noqa: E402
 from her_lab.env_pool import GoalEnvPool  # noqa: E402
 from her_lab.envs import make_env  # noqa: E402
 
@@ -65,8 +65,10 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     torch.set_num_threads(1)  # as while collecting (goal_agent.one_torch_thread)
     old = module_at(args.before, args.module)
-    versions = {"before": (old.GoalEnvPool, make_env) if args.module == "env_pool" else (GoalEnvPool, old.make_env),
-                "now": (GoalEnvPool, make_env)}
+    if args.module == "env_pool":  # the pools step the envs the tuned presets step
+        versions = {"before": (old.GoalEnvPool, preset_env), "now": (GoalEnvPool, preset_env)}
+    else:
+        versions = {"before": (GoalEnvPool, old.make_env), "now": (GoalEnvPool, make_env)}
     layouts: dict[str, Any] = {}
     for w in args.workers:
         for m in args.envs_per_worker:

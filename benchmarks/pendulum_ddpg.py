@@ -1,6 +1,6 @@
 """Wall-clock and environment steps until DDPG's evaluation return reaches -200 on Pendulum-v1.
 
-    python benchmarks/pendulum_ddpg.py --presets paper fast --seeds 0 1 2 --out benchmarks/results/pendulum.json
+    python -m benchmarks.pendulum_ddpg --presets paper fast --seeds 0 1 2 --out benchmarks/results/pendulum.json
 
 Each run is `her_lab.train_ddpg.train_ddpg` (what `her-lab train Pendulum-v1 --preset P
 --seed S` runs), evaluated every `eval_every` steps on 10 deterministic episodes.

@@ -15,7 +15,7 @@
    cost that does not grow with the batch (an update of 8 rows: Python, autograd's
    bookkeeping, Adam over every weight, one dispatch per op).
 
-    python benchmarks/throughput.py --out benchmarks/results/throughput.json
+    python -m benchmarks.throughput --out benchmarks/results/throughput.json
 
 Medians over --repeats runs, with min-max. The machine is noisy: compare ratios.
 """
@@ -34,11 +34,18 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
-from common import seconds_of_random_steps, spread, vector_env_steps_per_second, whole_episodes, write_result  # noqa: E402
 
+from benchmarks.common import (  # noqa: E402
+    preset_env,
+    seconds_of_random_steps,
+    spread,
+    vector_env_steps_per_second,
+    whole_episodes,
+    write_result,
+)
 from her_lab.agents import agent_for_env  # noqa: E402
 from her_lab.config import her_preset  # noqa: E402
-from her_lab.envs import make_env, make_vector_env  # noqa: E402
+from her_lab.envs import make_vector_env  # noqa: E402
 from her_lab.her import HERBatch  # noqa: E402
 
 ENV_ID = "FetchPush-v4"
@@ -70,7 +77,7 @@ def physics_floor_seconds_per_step(env_id: str, steps: int) -> tuple[float, floa
     """(physics seconds per env step, wall seconds per env step) of one env in this
     process taking random actions with a reset every 50 steps: the physics is every
     ``mj_step`` the env makes, in its steps and in its resets."""
-    env = make_env(env_id)
+    env = preset_env(env_id)
     timed = _TimedMujoco(env.unwrapped._mujoco)
     env.unwrapped._mujoco = timed  # gymnasium-robotics' MujocoRobotEnv steps through this attribute
     wall = seconds_of_random_steps(env, steps, (4,), started=lambda: setattr(timed, "seconds", 0.0))
@@ -79,7 +86,8 @@ def physics_floor_seconds_per_step(env_id: str, steps: int) -> tuple[float, floa
 
 def env_steps_per_second(env_id: str, workers: int, envs_per_worker: int, steps: int) -> float:
     """Env steps per second (summed over envs) of ``steps`` vector steps, resetting every 50."""
-    return vector_env_steps_per_second(make_vector_env(env_id, workers * envs_per_worker, seed=0, workers=workers), steps)
+    return vector_env_steps_per_second(make_vector_env(env_id, workers * envs_per_worker, seed=0, workers=workers,
+                                                       fetch_lookups=True), steps)
 
 
 class _EnvList:
@@ -106,7 +114,7 @@ def _independent_share(env_id: str, rank: int, envs: int, steps: int, start: Any
     """One process of ``independent_env_steps_per_second``: build its envs, wait for the
     others, then time ``steps`` steps of each."""
     torch.set_num_threads(1)
-    own = _EnvList([make_env(env_id) for _ in range(envs)])
+    own = _EnvList([preset_env(env_id) for _ in range(envs)])
     start.wait()
     rates.put(steps * envs / seconds_of_random_steps(own, steps, (envs, 4), seed=rank))
 

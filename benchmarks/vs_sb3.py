@@ -1,9 +1,9 @@
 """her_lab beside Stable-Baselines3 on the same machine, in the same invocation.
 
     pip install -e '.[bench]'                       # stable-baselines3, benchmark-only
-    python benchmarks/vs_sb3.py throughput --repeats 3 --cycles 20
-    python benchmarks/vs_sb3.py pendulum --seeds 0 1 2
-    python benchmarks/vs_sb3.py push --impl sb3 --minutes 30
+    python -m benchmarks.vs_sb3 throughput --repeats 3 --cycles 20
+    python -m benchmarks.vs_sb3 pendulum --seeds 0 1 2
+    python -m benchmarks.vs_sb3 push --impl sb3 --minutes 30
 
 ``throughput``: DDPG + HER on FetchPush-v4 with an identical configuration for both
 (her_lab's tuned Push preset: 3x256 networks, batch 512, gamma 0.98, k=4 ``future``,
@@ -37,7 +37,8 @@ from typing import Any
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 import numpy as np  # noqa: E402
-from common import spread, write_result  # noqa: E402
+
+from benchmarks.common import preset_env, spread, write_result  # noqa: E402
 
 ENV_ID = "FetchPush-v4"
 THRESHOLD = -200.0
@@ -55,9 +56,7 @@ def identical_config() -> Any:
 def _sb3_env(env_id: str) -> Any:
     from stable_baselines3.common.monitor import Monitor
 
-    from her_lab.envs import make_env
-
-    return Monitor(make_env(env_id))
+    return Monitor(preset_env(env_id))  # the envs her_lab's side steps
 
 
 def sb3_ddpg_her(cfg: Any, seed: int, n_envs: int | None = None) -> Any:
@@ -80,7 +79,7 @@ def sb3_ddpg_her(cfg: Any, seed: int, n_envs: int | None = None) -> Any:
         gamma=cfg.gamma, train_freq=(steps_per_cycle // n_envs, "step"), gradient_steps=cfg.n_batches,
         action_noise=NormalActionNoise(np.zeros(4), cfg.noise_eps * np.ones(4)),
         replay_buffer_class=HerReplayBuffer,
-        replay_buffer_kwargs={"n_sampled_goal": cfg.k, "goal_selection_strategy": cfg.strategy},
+        replay_buffer_kwargs={"n_sampled_goal": cfg.k, "goal_selection_strategy": cfg.strategy.value},
         policy_kwargs={"net_arch": list(cfg.hidden_sizes)}, seed=seed, device="cpu", verbose=0)
 
 
@@ -166,7 +165,7 @@ def cmd_throughput(args: argparse.Namespace) -> dict[str, Any]:
     result: dict[str, Any] = {
         "env_id": ENV_ID, "cycles_measured": args.cycles, "repeats": args.repeats,
         "config": {"hidden_sizes": list(cfg.hidden_sizes), "batch_size": cfg.batch_size, "gamma": cfg.gamma,
-                   "strategy": cfg.strategy, "k": cfg.k, "workers": cfg.workers,
+                   "strategy": cfg.strategy.value, "k": cfg.k, "workers": cfg.workers,
                    "updates_per_env_step": cfg.n_batches / (cfg.episodes_per_cycle * 50)},
     }
     for key in ("env_steps_per_s", "updates_per_s", "total_steps_per_s"):
@@ -177,7 +176,8 @@ def cmd_throughput(args: argparse.Namespace) -> dict[str, Any]:
 
 def _child(*argv: str) -> dict[str, Any]:
     """Run one measurement in a fresh process (no state shared between the two libraries)."""
-    done = subprocess.run([sys.executable, str(Path(__file__).resolve()), *argv], capture_output=True, text=True)
+    done = subprocess.run([sys.executable, "-m", "benchmarks.vs_sb3", *argv], cwd=HERE.parent, capture_output=True,
+                          text=True)
     if done.returncode != 0:
         raise RuntimeError(f"{' '.join(argv)} failed:\n{done.stderr[-3000:]}")
     return json.loads(done.stdout.strip().splitlines()[-1])
@@ -263,10 +263,8 @@ def push_sb3(seed: int, minutes: float, log: Path) -> dict[str, Any]:
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.vec_env import DummyVecEnv
 
-    from her_lab.envs import make_env
-
     torch.set_num_threads(2)
-    test_env = make_env(ENV_ID)
+    test_env = preset_env(ENV_ID)
     rows: list[dict[str, Any]] = []
     t0 = time.perf_counter()
 

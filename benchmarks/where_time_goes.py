@@ -8,7 +8,7 @@
 3. Adam: one step over the critic's weights, fused, foreach and single-tensor.
 4. ``--compile``: ``DDPG.update`` under torch.compile against eager, in one process.
 
-    python benchmarks/where_time_goes.py --compile --out benchmarks/results/where_time_goes.json
+    python -m benchmarks.where_time_goes --compile --out benchmarks/results/where_time_goes.json
 """
 
 from __future__ import annotations
@@ -24,10 +24,10 @@ from typing import Any
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 import torch  # noqa: E402
-from common import seconds_of_random_steps, spread, write_result  # noqa: E402
-from throughput import ENV_ID, agent_and_batch  # noqa: E402
 from torch.profiler import ProfilerActivity, profile  # noqa: E402
 
+from benchmarks.common import seconds_of_random_steps, spread, write_result  # noqa: E402
+from benchmarks.throughput import ENV_ID, agent_and_batch  # noqa: E402
 from her_lab import env_pool  # noqa: E402
 from her_lab.envs import make_vector_env  # noqa: E402
 
@@ -35,7 +35,7 @@ from her_lab.envs import make_vector_env  # noqa: E402
 def pool_step_split(workers: int, envs_per_worker: int, vector_steps: int, spin_seconds: float) -> dict[str, float]:
     """ms per vector step (resets included): all of it, this process's own block, waiting."""
     default_spin, env_pool.SPIN_SECONDS = env_pool.SPIN_SECONDS, spin_seconds  # (the workers fork with it)
-    envs = make_vector_env(ENV_ID, workers * envs_per_worker, seed=0, workers=workers)
+    envs = make_vector_env(ENV_ID, workers * envs_per_worker, seed=0, workers=workers, fetch_lookups=True)
     spent = {"own": 0.0, "waiting": 0.0}
     step_block, wait_all = env_pool._step_block, envs._wait_all
 

@@ -10,14 +10,15 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def run(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, *args], cwd=ROOT, capture_output=True, text=True, timeout=600)
+def run(module: str, *args: str) -> subprocess.CompletedProcess:
+    """``python -m module args...`` from the repository root, as the docs run each script."""
+    return subprocess.run([sys.executable, "-m", module, *args], cwd=ROOT, capture_output=True, text=True, timeout=600)
 
 
 @pytest.mark.slow
 def test_throughput_smoke(tmp_path):
     out = tmp_path / "t.json"
-    proc = run("benchmarks/throughput.py", "--repeats", "1", "--env-steps", "40", "--updates", "2", "--out", str(out))
+    proc = run("benchmarks.throughput", "--repeats", "1", "--env-steps", "40", "--updates", "2", "--out", str(out))
     assert proc.returncode == 0, proc.stderr
     data = json.loads(out.read_text())
     assert data["physics_floor_steps_per_s_per_core"] > 0
@@ -34,7 +35,7 @@ def test_throughput_smoke(tmp_path):
 @pytest.mark.slow
 def test_where_time_goes_smoke(tmp_path):
     out = tmp_path / "w.json"
-    proc = run("benchmarks/where_time_goes.py", "--repeats", "1", "--vector-steps", "50", "--envs-per-worker", "1",
+    proc = run("benchmarks.where_time_goes", "--repeats", "1", "--vector-steps", "50", "--envs-per-worker", "1",
                "--updates", "2", "--compile", "--out", str(out))
     assert proc.returncode == 0, proc.stderr
     data = json.loads(out.read_text())
@@ -47,11 +48,8 @@ def test_where_time_goes_smoke(tmp_path):
 
 
 def test_the_matmul_shapes_add_up_to_the_flop_count():
-    sys.path.insert(0, str(ROOT / "benchmarks"))
-    try:
-        import throughput
-    finally:
-        sys.path.remove(str(ROOT / "benchmarks"))
+    from benchmarks import throughput
+
     args = (28, 4, (256, 256, 256), 512)
     shapes = throughput.update_matmul_shapes(*args)
     assert sum(2.0 * m * k * n * count for m, k, n, count in shapes) == throughput.mlp_update_flops(*args)
@@ -60,7 +58,7 @@ def test_the_matmul_shapes_add_up_to_the_flop_count():
 @pytest.mark.slow
 def test_pendulum_benchmark_smoke(tmp_path):
     out = tmp_path / "p.json"
-    proc = run("benchmarks/pendulum_ddpg.py", "--presets", "fast", "--seeds", "0", "--steps", "300", "--out", str(out))
+    proc = run("benchmarks.pendulum_ddpg", "--presets", "fast", "--seeds", "0", "--steps", "300", "--out", str(out))
     assert proc.returncode == 0, proc.stderr
     data = json.loads(out.read_text())
     assert data["runs"][0]["preset"] == "fast" and data["runs"][0]["total_steps"] == 300
@@ -68,7 +66,7 @@ def test_pendulum_benchmark_smoke(tmp_path):
 
 @pytest.mark.slow
 def test_ablation_and_summary_smoke(tmp_path):
-    proc = run("benchmarks/ablation.py", "FetchReach-v4", "--variants", "future", "none", "--seeds", "0",
+    proc = run("benchmarks.ablation", "FetchReach-v4", "--variants", "future", "none", "--seeds", "0",
                "--epochs", "1", "--out", str(tmp_path), "--eval-episodes", "4", "--", "--cycles", "1")
     assert proc.returncode == 0, proc.stderr
     assert (tmp_path / "FetchReach-v4.png").stat().st_size > 0
@@ -84,13 +82,13 @@ def test_ablation_and_summary_smoke(tmp_path):
     assert idle["episodes"] == 4 and summary["do_nothing_success"] == idle["success_rate"]
     assert f"| `none` | 0 | {none['env_steps'][0]:,.0f} |" in proc.stdout  # the table RESULTS.md shows
     # --plot-only trains nothing and summarises what exists
-    proc = run("benchmarks/ablation.py", "FetchReach-v4", "--variants", "future", "none", "final", "--seeds", "0",
+    proc = run("benchmarks.ablation", "FetchReach-v4", "--variants", "future", "none", "final", "--seeds", "0",
                "--epochs", "1", "--out", str(tmp_path), "--plot-only", "--eval-episodes", "4")
     assert proc.returncode == 0, proc.stderr
     assert set(json.loads((tmp_path / "FetchReach-v4.json").read_text())["variants"]) == {"future", "none"}
-    proc = run("benchmarks/ablation.py", "FetchPush-v4", "--seeds", "0", "--out", str(tmp_path), "--plot-only")
+    proc = run("benchmarks.ablation", "FetchPush-v4", "--seeds", "0", "--out", str(tmp_path), "--plot-only")
     assert proc.returncode == 1 and "no runs of FetchPush-v4" in proc.stderr
-    proc = run("benchmarks/summarize_run.py", str(tmp_path / "FetchReach-v4" / "future-seed0"))
+    proc = run("benchmarks.tools.summarize_run", str(tmp_path / "FetchReach-v4" / "future-seed0"))
     assert proc.returncode == 0 and "| epoch |" in proc.stdout
 
 
@@ -98,14 +96,14 @@ def test_ablation_and_summary_smoke(tmp_path):
 def test_sb3_comparison_smoke(tmp_path):
     pytest.importorskip("stable_baselines3")
     out = tmp_path / "sb3.json"
-    proc = run("benchmarks/vs_sb3.py", "throughput", "--repeats", "1", "--cycles", "1", "--warmup", "1",
+    proc = run("benchmarks.vs_sb3", "throughput", "--repeats", "1", "--cycles", "1", "--warmup", "1",
                "--out", str(out))
     assert proc.returncode == 0, proc.stderr
     data = json.loads(out.read_text())
     assert data["config"]["updates_per_env_step"] == pytest.approx(0.2)
     for key in ("env_steps_per_s", "updates_per_s"):
         assert data[key]["her_lab"]["median"] > 0 and data[key]["sb3"]["median"] > 0
-    proc = run("benchmarks/vs_sb3.py", "pendulum", "--seeds", "0", "--max-steps", "1000", "--out", str(out))
+    proc = run("benchmarks.vs_sb3", "pendulum", "--seeds", "0", "--max-steps", "1000", "--out", str(out))
     assert proc.returncode == 0, proc.stderr
     assert {r["impl"] for r in json.loads(out.read_text())["runs"]} == {"her_lab", "sb3"}
 
@@ -116,7 +114,7 @@ def test_env_pool_ab_smoke(tmp_path, module):
     out = tmp_path / "ab.json"
     if subprocess.run(["git", "cat-file", "-e", "dd86348"], cwd=ROOT, capture_output=True).returncode:
         pytest.skip("this clone lacks the commit the A/B compares against (a shallow clone?)")
-    proc = run("benchmarks/env_pool_ab.py", "--before", "dd86348", "--module", module, "--repeats", "1",
+    proc = run("benchmarks.env_pool_ab", "--before", "dd86348", "--module", module, "--repeats", "1",
                "--env-steps", "100", "--workers", "1", "2", "--envs-per-worker", "1", "--out", str(out))
     assert proc.returncode == 0, proc.stderr
     data = json.loads(out.read_text())
@@ -130,7 +128,7 @@ def test_compare_runs_smoke(tmp_path):
     shipped = ROOT / "assets" / "checkpoints" / "FetchReach-v4"
     ckpt = ROOT / "assets" / "checkpoints" / "FetchReach-v4.pt"
     out = tmp_path / "same.json"
-    proc = run("benchmarks/compare_runs.py", str(shipped), str(shipped), "--checkpoints", str(ckpt), str(ckpt),
+    proc = run("benchmarks.tools.compare_runs", str(shipped), str(shipped), "--checkpoints", str(ckpt), str(ckpt),
                "--out", str(out))
     assert proc.returncode == 0, proc.stderr
     data = json.loads(out.read_text())
@@ -144,10 +142,10 @@ def test_compare_runs_smoke(tmp_path):
     for row in rows:
         row[col] = repr(float(f"{float(row[col]):.6g}"))
     (today / "metrics.csv").write_text("\n".join([",".join(header)] + [",".join(r) for r in rows]) + "\n")
-    assert run("benchmarks/compare_runs.py", str(shipped), str(today)).returncode == 0
+    assert run("benchmarks.tools.compare_runs", str(shipped), str(today)).returncode == 0
     # a run that differs in one loss, from epoch 2 on, is not
     rows[1][header.index("critic_loss")] = "0.5"
     (today / "metrics.csv").write_text("\n".join([",".join(header)] + [",".join(r) for r in rows]) + "\n")
-    proc = run("benchmarks/compare_runs.py", str(shipped), str(today), "--out", str(out))
+    proc = run("benchmarks.tools.compare_runs", str(shipped), str(today), "--out", str(out))
     assert proc.returncode == 1
     assert json.loads(out.read_text())["metrics"]["first_difference"]["epoch"] == 2

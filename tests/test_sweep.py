@@ -7,7 +7,6 @@ import os
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -16,6 +15,7 @@ import pytest
 from her_lab import runs
 from her_lab.stats import bootstrap_ci, iqm, steps_to_reach
 from her_lab.sweep import FINAL_EVAL, SUMMARY, SweepError, plan
+from tests.helpers import wait_for
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = ["--", "--set", "cycles=2", "--set", "episodes_per_cycle=2", "--set", "n_batches=5", "--set", "batch_size=64",
@@ -79,15 +79,6 @@ def test_bad_sweep_input_is_one_line_exit_2_and_writes_nothing(tmp_path, args, m
 
 
 # --------------------------------------------------------------------------- a real grid on Ray
-def _wait_for(predicate, timeout: float) -> bool:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if predicate():
-            return True
-        time.sleep(0.2)
-    return False
-
-
 @pytest.mark.slow
 def test_sweep_grid_on_local_ray_resumes_after_a_kill(tmp_path):
     out = tmp_path / "sweep"
@@ -95,7 +86,7 @@ def test_sweep_grid_on_local_ray_resumes_after_a_kill(tmp_path):
     proc = subprocess.Popen([*sweep_cmd(out, "--epochs", "3"), *TINY], cwd=ROOT, start_new_session=True,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
-        assert _wait_for(lambda: any(out.glob("*/" + runs.CHECKPOINT)), timeout=300), "no run checkpointed"
+        assert wait_for(lambda: any(out.glob("*/" + runs.CHECKPOINT)), timeout=300, interval=0.2), "no run checkpointed"
     finally:
         os.killpg(proc.pid, signal.SIGKILL)
         proc.wait()

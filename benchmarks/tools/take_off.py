@@ -1,6 +1,6 @@
 """Why a run does or does not take off: its diagnostics epoch by epoch, beside its success.
 
-    python benchmarks/take_off.py assets/diagnosis/FetchPush-v4/*-seed* --out assets/diagnosis/FetchPush-v4/take_off.png
+    python -m benchmarks.tools.take_off assets/diagnosis/FetchPush-v4/*-seed* --out assets/diagnosis/FetchPush-v4/take_off.png
 
 For each run directory (metrics.csv written by `her-lab train`): test success, the share of
 training episodes whose achieved goal (the object) moved 5 cm or more (``achieved_moved``),

@@ -6,7 +6,7 @@ float32 values, 0.15000000596 for 0.15; those two columns compare as float32.) W
 ``--checkpoints A B`` every tensor of the two agents (networks, targets, Adam's moments,
 normalisers) must be equal too.
 
-    python benchmarks/compare_runs.py assets/checkpoints/FetchPickAndPlace-v4 runs/pnp-repro \\
+    python -m benchmarks.tools.compare_runs assets/checkpoints/FetchPickAndPlace-v4 runs/pnp-repro \\
         --checkpoints assets/checkpoints/FetchPickAndPlace-v4.pt runs/pnp-repro/checkpoint.pt \\
         --out benchmarks/results/reproduce_pnp.json
 """
@@ -21,8 +21,8 @@ from typing import Any
 
 import numpy as np
 import torch
-from common import write_result
 
+from benchmarks.common import write_result
 from her_lab.runs import METRICS, load_checkpoint, read_metrics
 
 FLOAT32_COLUMNS = ("test_success", "test_return")  # older runs wrote these widened from float32

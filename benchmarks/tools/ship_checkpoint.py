@@ -1,6 +1,6 @@
 """Copy a trained checkpoint into assets/checkpoints/ with its provenance.
 
-    python benchmarks/ship_checkpoint.py runs/pnp-seed0/checkpoint.pt FetchPickAndPlace-v4 \
+    python -m benchmarks.tools.ship_checkpoint runs/pnp-seed0/checkpoint.pt FetchPickAndPlace-v4 \
         --log runs/pnp-seed0.log
 
 Writes assets/checkpoints/NAME.pt and, from the checkpoint's own record (so they always
@@ -19,7 +19,7 @@ from pathlib import Path
 from her_lab import runs
 from her_lab.plots import plot_run_curve
 
-ASSETS = Path(__file__).resolve().parents[1] / "assets" / "checkpoints"
+ASSETS = Path(__file__).resolve().parents[2] / "assets" / "checkpoints"
 
 
 def ship(checkpoint: Path, name: str, log: Path | None = None, dest: Path = ASSETS) -> Path:

@@ -1,6 +1,6 @@
 """Markdown summary of a HER run directory: success per epoch, steps and wall-clock to a threshold.
 
-    python benchmarks/summarize_run.py runs/FetchPickAndPlace-v4-seed0 --threshold 0.9
+    python -m benchmarks.tools.summarize_run runs/FetchPickAndPlace-v4-seed0 --threshold 0.9
 """
 
 from __future__ import annotations
