@@ -124,6 +124,17 @@ def test_env_pool_ab_smoke(tmp_path, module):
 
 
 @pytest.mark.slow
+def test_fetch_lookups_ab_smoke(tmp_path):
+    out = tmp_path / "lookups.json"
+    proc = run("benchmarks.fetch_lookups_ab", "--repeats", "1", "--env-steps", "100", "--envs-per-worker", "1",
+               "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    layout = json.loads(out.read_text())["1x1"]
+    assert layout["with"]["median"] > 0 and layout["without"]["median"] > 0
+    assert layout["with_over_without"]["median"] > 0
+
+
+@pytest.mark.slow
 def test_compare_runs_smoke(tmp_path):
     shipped = ROOT / "assets" / "checkpoints" / "FetchReach-v4"
     ckpt = ROOT / "assets" / "checkpoints" / "FetchReach-v4.pt"
