@@ -1,7 +1,7 @@
 """What final agents do on the same test goals: saturated actions, whether the gripper's path
 depends on the goal, how often the object moves (her_lab.diagnostics.policy_report).
 
-    python benchmarks/final_actions.py assets/ablations/FetchPickAndPlace-v4/report*-seed*/checkpoint.pt \
+    python -m benchmarks.final_actions assets/ablations/FetchPickAndPlace-v4/report*-seed*/checkpoint.pt \
         assets/checkpoints/FetchPickAndPlace-v4.pt --out assets/ablations/FetchPickAndPlace-v4/final_actions.json
 
 Each checkpoint's deterministic policy is recorded on ``--episodes`` episodes of eval seed

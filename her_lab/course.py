@@ -273,7 +273,7 @@ def _pendulum_batch(g: torch.Generator, b: int = 64) -> dict[str, torch.Tensor]:
         angle = (2 * torch.rand(b, generator=g) - 1) * torch.pi
         return torch.stack([angle.cos(), angle.sin(), 8 * (2 * torch.rand(b, generator=g) - 1)], dim=1)
 
-    return {"obs": states(), "act": 4 * torch.rand(b, 1, generator=g) - 2, "rew": -16 * torch.rand(b, generator=g),
+    return {"obs": states(), "act": 4 * torch.rand(b, 1, generator=g) - 2, "reward": -16 * torch.rand(b, generator=g),
             "next_obs": states(), "terminated": (torch.rand(b, generator=g) < 0.25).float()}
 
 
@@ -345,7 +345,7 @@ def check_ddpg_update(fn: Callable[..., Any], raise_on_fail: bool = False) -> No
                 hint = " The discount gamma is missing from y."
             elif torch.allclose(got_q, _flat(variant(no_mask=True).critic), atol=1e-5):
                 hint = " Terminal transitions bootstrap: multiply Q' by (1 - batch['terminated'])."
-            elif scale is not None and abs(scale - len(batch["rew"])) < 0.01 * len(batch["rew"]):
+            elif scale is not None and abs(scale - len(batch["reward"])) < 0.01 * len(batch["reward"]):
                 hint = " The step is N times too large: average the squared errors (mean), do not sum them."
             elif scale is not None and abs(scale + 1) < 0.01:
                 hint = " The critic moved the wrong way: minimise (y - Q)^2, do not maximise it."
@@ -857,7 +857,7 @@ def check_goal_tensors(fn: Callable[[GoalAgent, HERBatch], Any], env_id: str = "
                        raise_on_fail: bool = False) -> None:
     """Compare ``fn(agent, batch)`` with ``GoalAgent.tensors(batch)``: the minibatch as DDPG's
     update takes it, a dict of float32 tensors obs = s_t || g and next_obs = s_{t+1} || g
-    (normalised), act = a_t, rew = r_t."""
+    (normalised), act = a_t, reward = r_t."""
     name = _name(fn)
     reward_fn = _fetch_reward(env_id)
     buffer = _random_walk_buffer(np.random.default_rng(0))
@@ -872,7 +872,7 @@ def check_goal_tensors(fn: Callable[[GoalAgent, HERBatch], Any], env_id: str = "
         got_keys = sorted(out) if isinstance(out, dict) else type(out).__name__
         return _report(False, f"{name} returned {got_keys}: return a dict with the keys {sorted(want)} "
                        "(the names DDPG.update reads)", raise_on_fail)
-    for key in ("obs", "act", "rew", "next_obs"):
+    for key in ("obs", "act", "reward", "next_obs"):
         if not isinstance(out[key], torch.Tensor):
             return _report(False, f"{key} is a {type(out[key]).__name__}: DDPG.update takes torch tensors "
                            "(torch.from_numpy)", raise_on_fail)
@@ -903,10 +903,10 @@ def check_goal_tensors(fn: Callable[[GoalAgent, HERBatch], Any], env_id: str = "
             hint = " next_obs must be s_{t+1} || g, built from batch.next_obs."
         return _report(False, f"{key} differs from GoalAgent.tensors by up to {np.abs(got - expected).max():.3g}.{hint}",
                        raise_on_fail)
-    for key in ("act", "rew"):
+    for key in ("act", "reward"):
         if out[key].shape != want[key].shape or not torch.allclose(out[key], want[key]):
             return _report(False, f"{key} differs from GoalAgent.tensors: {key} is the batch's "
-                           f"{'act' if key == 'act' else 'reward'}, shape {tuple(want[key].shape)}", raise_on_fail)
+                           f"{key}, shape {tuple(want[key].shape)}", raise_on_fail)
     if "terminated" in out:
         return _report(False, "there is no 'terminated' key: Fetch episodes end by the time limit only, and a time "
                        "limit is not terminal (notebook 1)", raise_on_fail)

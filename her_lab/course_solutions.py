@@ -65,9 +65,9 @@ def her_batch(buffer: EpisodeBuffer, batch_size: int, k: int, reward_fn: RewardF
 def ddpg_update(actor: nn.Module, critic: nn.Module, actor_target: nn.Module, critic_target: nn.Module,
                 actor_opt: torch.optim.Optimizer, critic_opt: torch.optim.Optimizer, batch: dict[str, torch.Tensor],
                 gamma: float) -> None:
-    obs, act, rew, next_obs = batch["obs"], batch["act"], batch["rew"], batch["next_obs"]
+    obs, act, reward, next_obs = batch["obs"], batch["act"], batch["reward"], batch["next_obs"]
     with torch.no_grad():  # line 12: y from the TARGET networks, no gradient
-        y = ddpg.critic_targets(rew, critic_target(next_obs, actor_target(next_obs)), gamma, batch.get("terminated"))
+        y = ddpg.critic_targets(reward, critic_target(next_obs, actor_target(next_obs)), gamma, batch.get("terminated"))
     loss_q = ddpg.critic_loss(critic(obs, act), y)  # line 13
     critic_opt.zero_grad()
     loss_q.backward()
@@ -89,7 +89,7 @@ def goal_tensors(agent: GoalAgent, batch: HERBatch) -> dict[str, torch.Tensor]:
     return {
         "obs": torch.from_numpy(agent.inputs(batch.obs, batch.goal)),  # s_t || g, normalised
         "act": torch.from_numpy(batch.act),
-        "rew": torch.from_numpy(batch.reward),
+        "reward": torch.from_numpy(batch.reward),
         "next_obs": torch.from_numpy(agent.inputs(batch.next_obs, batch.goal)),  # s_{t+1} || the SAME g
     }
 

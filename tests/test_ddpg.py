@@ -202,11 +202,11 @@ def test_critic_target_uses_the_target_networks():
     agent = _agent_with_distinct_targets(2)
     batch = _batch(7)
     batch["terminated"] = (torch.arange(16) % 4 == 0).float()  # a few true terminals
-    obs, act, rew, next_obs, done = (batch[k] for k in ("obs", "act", "reward", "next_obs", "terminated"))
+    obs, act, reward, next_obs, done = (batch[k] for k in ("obs", "act", "reward", "next_obs", "terminated"))
 
     def loss_with(actor, critic):
         with torch.no_grad():
-            y = rew + agent.gamma * (1 - done) * critic(next_obs, actor(next_obs))
+            y = reward + agent.gamma * (1 - done) * critic(next_obs, actor(next_obs))
             return ((y - agent.critic(obs, act)) ** 2).mean().item()
 
     expected = loss_with(agent.actor_target, agent.critic_target)
