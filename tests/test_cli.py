@@ -164,3 +164,17 @@ def test_set_overrides_config_fields():
 
     cfg = _apply_overrides(her_preset("FetchPush-v4"), ["polyak=0.8", "normalize=false", "hidden_sizes=64,64"])
     assert cfg.polyak == 0.8 and cfg.normalize is False and cfg.hidden_sizes == (64, 64)
+
+
+def test_strategy_and_noise_parse_to_their_enums():
+    from her_lab.cli import UsageError, _apply_overrides, build_parser
+    from her_lab.config import ddpg_preset, her_preset
+    from her_lab.her import GoalStrategy
+    from her_lab.noise import NoiseKind
+
+    assert _apply_overrides(her_preset("FetchPush-v4"), ["strategy=final"]).strategy is GoalStrategy.FINAL
+    assert _apply_overrides(ddpg_preset("fast"), ["noise=ou"]).noise is NoiseKind.OU
+    with pytest.raises(UsageError, match="unknown noise 'pink'; choose one of"):
+        _apply_overrides(ddpg_preset("fast"), ["noise=pink"])
+    args = build_parser().parse_args(["train", "FetchPush-v4", "--strategy", "episode"])
+    assert args.strategy is GoalStrategy.EPISODE
