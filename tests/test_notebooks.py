@@ -149,7 +149,7 @@ CASES = [
 def _ddpg_step(actor, critic, actor_target, critic_target, actor_opt, critic_opt, batch, gamma, *,
                targets="target", mask=True, actor_first=False, actor_sign=1.0, zero_grad=True, buffer_actions=False):
     """Lines 12-14 written out by hand, with one switchable mistake, for check_ddpg_update."""
-    obs, act, rew, next_obs = batch["obs"], batch["act"], batch["rew"], batch["next_obs"]
+    obs, act, rew, next_obs = batch["obs"], batch["act"], batch["reward"], batch["next_obs"]
     q_net, mu_net = (critic_target, actor_target) if targets == "target" else (critic, actor)
 
     def critic_step():
@@ -179,7 +179,7 @@ def _ddpg_variant(**mistake):
 
 def _tensors_ok(agent, batch):
     return {"obs": torch.from_numpy(agent.inputs(batch.obs, batch.goal)), "act": torch.from_numpy(batch.act),
-            "rew": torch.from_numpy(batch.reward), "next_obs": torch.from_numpy(agent.inputs(batch.next_obs, batch.goal))}
+            "reward": torch.from_numpy(batch.reward), "next_obs": torch.from_numpy(agent.inputs(batch.next_obs, batch.goal))}
 
 
 def _tensors_raw(agent, batch):
@@ -197,7 +197,7 @@ def _tensors_swapped(agent, batch):
 
 
 def _tensors_float64(agent, batch):
-    return {**_tensors_ok(agent, batch), "rew": torch.from_numpy(batch.reward.astype(np.float64))}
+    return {**_tensors_ok(agent, batch), "reward": torch.from_numpy(batch.reward.astype(np.float64))}
 
 
 def _cycle(agent, cfg, envs, buffer, reward_fn, rng, horizon, episode_seed, *, explore=True, store=True,

@@ -1,7 +1,7 @@
 """Groups of finished training runs side by side: the median test success over env steps with
 its interquartile band per group, and each run's steps to 0.9 (her_lab.stats).
 
-    python benchmarks/plot_runs.py --group default benchmarks/results/bf16_push/push-fp32-s* \
+    python -m benchmarks.tools.plot_runs --group default benchmarks/results/bf16_push/push-fp32-s* \
         --group moved-half assets/recipes/FetchPush-v4/moved-half-seed* \
         --out assets/recipes/FetchPush-v4/default_vs_moved_half.png
 
