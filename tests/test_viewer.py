@@ -21,6 +21,7 @@ from her_lab.viewer.camera import choose_gl_backend, probe_gl_backend, select_gl
 from her_lab.viewer.layout import disc_box, label_size, layout_labels, orbit, robot_view, task_points
 from her_lab.viewer.plot import CURSOR_RGB, EpisodePlot
 from her_lab.viewer.scene import label_groups, reward_colors, use_model_colours
+from tests.helpers import wait_for
 
 
 @pytest.fixture(scope="module")
@@ -504,15 +505,6 @@ def _as_canvas(img: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
 
 
 # ------------------------------------------------------------------------------ robustness
-def _wait_for(condition, timeout: float = 20.0) -> bool:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if condition():
-            return True
-        time.sleep(0.05)
-    return False
-
-
 def test_a_replaced_recording_file_is_reloaded_and_a_broken_one_is_not(rec: Recording, tmp_path) -> None:
     path = rec.save(tmp_path / "push.npz")
     with ReplayViewer(rec, port=0, camera=False) as v:
@@ -522,7 +514,7 @@ def test_a_replaced_recording_file_is_reloaded_and_a_broken_one_is_not(rec: Reco
         v.play()  # replaced mid-playback
         three = record_episodes("random", "FetchPush-v4", episodes=3, seed=7)
         three.save(path)
-        assert _wait_for(lambda: v.reload_status.startswith("reloaded")), v.reload_status
+        assert wait_for(lambda: v.reload_status.startswith("reloaded")), v.reload_status
         assert v.recording.n_episodes == 3 and len(v._gui["episode"].options) == 3
         assert v.playing  # the reload did not stop playback
         v.pause()  # (to compare the scene with a step that does not move)
@@ -531,13 +523,13 @@ def test_a_replaced_recording_file_is_reloaded_and_a_broken_one_is_not(rec: Reco
         v.play()
 
         path.write_bytes(b"not a recording")  # e.g. a copy cut short
-        assert _wait_for(lambda: v.reload_status.startswith("kept the previous recording"))
+        assert wait_for(lambda: v.reload_status.startswith("kept the previous recording"))
         assert v.recording is not None and v.recording.n_episodes == 3
         step = v.step
-        assert _wait_for(lambda: v.step != step), "playback stopped after a broken file"
+        assert wait_for(lambda: v.step != step), "playback stopped after a broken file"
 
         record_episodes("random", "FetchReach-v4", episodes=1, seed=0).save(path)
-        assert _wait_for(lambda: "start another" in v.reload_status), v.reload_status
+        assert wait_for(lambda: "start another" in v.reload_status), v.reload_status
         assert v.recording.env_id == "FetchPush-v4"
 
 
@@ -563,15 +555,15 @@ def test_two_browsers_connect_leave_and_come_back_mid_playback(rec: Recording, c
             first.goto(v.url)
             second.goto(v.url)
             assert shows_the_panel(first) and shows_the_panel(second)
-            assert _wait_for(lambda: connected() == 2, 60)
+            assert wait_for(lambda: connected() == 2, 60)
             first.close()  # a browser tab closed mid-playback
-            assert _wait_for(lambda: connected() == 1, 60)
+            assert wait_for(lambda: connected() == 1, 60)
             step = v.step
-            assert _wait_for(lambda: v.step != step), "playback stopped when a client left"
+            assert wait_for(lambda: v.step != step), "playback stopped when a client left"
             again = browser.new_page()
             again.goto(v.url)  # and came back
             assert shows_the_panel(again)
-            assert _wait_for(lambda: connected() == 2, 60)
+            assert wait_for(lambda: connected() == 2, 60)
             v.pause()
             v.set_episode(1)
             v.set_step(33)

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from her_lab.her import RELABELLING_STRATEGIES
+from her_lab.her import RELABELLING_STRATEGIES, GoalStrategy
 from her_lab.record import GoalAgentLike, Recording, RecordingError, restore_state
 from her_lab.viewer.analysis import (
     AgentCallbacks,
@@ -52,7 +52,7 @@ class ReplayViewer:
         self.episode, self.step = 0, 0
         self.playing, self.speed, self.loop = False, 1.0, True
         self.k, self.strategies, self.show_labels, self.marker_seed = 4, set(STRATEGIES), True, 0
-        self.label_strategy = "future"  # the one strategy whose goals carry labels in 3D
+        self.label_strategy = GoalStrategy.FUTURE.value  # the one strategy whose goals carry labels in 3D
         self.markers: list[HindsightMarkers] = []
         self.q_landscape_on, self.what_if_result, self.syncing_gui = False, None, False
         self.server: Any = None

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from her_lab.her import GoalStrategy
 from her_lab.record import Recording, restore_state
 from her_lab.viewer.analysis import hindsight_markers
 from her_lab.viewer.camera import OffscreenCamera
@@ -15,7 +16,7 @@ HTML_BUDGET_BYTES = 3_000_000
 
 
 def export_html(recording: Recording, path: str | Path, episode: int = 0,
-                hindsight: tuple[str, ...] = ("future",), k: int = 4) -> Path:
+                hindsight: tuple[str, ...] = (GoalStrategy.FUTURE.value,), k: int = 4) -> Path:
     """Write one HTML file that replays ``episode`` (robot, goal, trails and the
     ``hindsight`` strategies' goals, labelled as in the live viewer) with viser's
     playback bar, from the live viewer's first view; no server needed."""
@@ -60,7 +61,7 @@ def _serialize(server, scene, rec: Recording, e: int, hindsight: tuple[str, ...]
 
 def _label_strategy(hindsight: tuple[str, ...]) -> str | None:
     """The strategy whose goals are labelled, as in the live viewer: future if shown."""
-    return "future" if "future" in hindsight else (hindsight[0] if hindsight else None)
+    return GoalStrategy.FUTURE.value if GoalStrategy.FUTURE in hindsight else (hindsight[0] if hindsight else None)
 
 
 def render_frames(recording: Recording, episode: int = 0, size: int = 480) -> np.ndarray:

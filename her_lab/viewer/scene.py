@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from her_lab.her import GoalStrategy
 from her_lab.record import Recording, restore_state
 from her_lab.viewer.analysis import HindsightMarkers, WhatIf
 from her_lab.viewer.layout import CameraPose, disc_box, layout_labels, task_view
@@ -100,10 +101,10 @@ def _marker_meshes() -> dict[str, Any]:
     on the block stays visible (drawn translucent)."""
     import trimesh
 
-    return {"final": trimesh.creation.box(extents=(0.05, 0.05, 0.05)),
-            "future": trimesh.creation.icosphere(subdivisions=2, radius=0.032),
-            "episode": trimesh.creation.icosphere(subdivisions=0, radius=0.038),
-            "random": trimesh.creation.cone(radius=0.03, height=0.06)}
+    return {GoalStrategy.FINAL.value: trimesh.creation.box(extents=(0.05, 0.05, 0.05)),
+            GoalStrategy.FUTURE.value: trimesh.creation.icosphere(subdivisions=2, radius=0.032),
+            GoalStrategy.EPISODE.value: trimesh.creation.icosphere(subdivisions=0, radius=0.038),
+            GoalStrategy.RANDOM.value: trimesh.creation.cone(radius=0.03, height=0.06)}
 
 
 def _trail_segments(points: np.ndarray, step: int, rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -196,7 +197,7 @@ class ReplayScene:
         if obj is not None:
             self.object_trail.points, self.object_trail.colors = _trail_segments(obj, s, OBJECT_RGB)
 
-    def set_markers(self, markers: list[HindsightMarkers], label_strategy: str | None = "future") -> None:
+    def set_markers(self, markers: list[HindsightMarkers], label_strategy: str | None = GoalStrategy.FUTURE.value) -> None:
         """Draw each strategy's hindsight goals coloured by reward; label those of
         ``label_strategy`` (None: no labels) with their source steps j and rewards,
         laid out so that no two labels, nor a label and the goal, overlap at the first view."""
