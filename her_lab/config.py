@@ -260,6 +260,7 @@ HER_PRESETS: dict[str, HERConfig] = {
     # grasped starts, and Gaussian noise 0.2 (the report implements both OU and Gaussian).
     "report": _PAPER_HER.replace(
         cycles=10, epochs=70, envs_per_worker=0,  # her_lab's budget and test schedule, a cycle in one round
+        fetch_lookups=True,  # the same episodes as the stock env, faster (as in the tuned presets)
         networks="paper", hidden_sizes=(400, 300), critic_weight_decay=1e-2, gamma=0.99,  # its DDPG section
         strategy=GoalStrategy.FINAL, k=1,  # "the chosen goal is the final one of each episode"
         normalize=False, terminal_on_timeout=True, clip_return=False, random_eps=0.0, action_l2=0.0,  # assumed
