@@ -196,7 +196,6 @@ class _SB3Actor:
 
 def pendulum_her_lab(seed: int, max_steps: int) -> dict[str, Any]:
     from benchmarks.pendulum_ddpg import first_crossing
-
     from her_lab.config import ddpg_preset
     from her_lab.train_ddpg import train_ddpg
 
