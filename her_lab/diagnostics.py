@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from her_lab.buffers import MOVED_METRES
+from her_lab.buffers import MOVED_METRES, goal_travel
 from her_lab.record import Recording
 
 SATURATED = 0.99
@@ -32,7 +32,7 @@ def goal_spread(recording: Recording) -> float:
 
 def policy_report(recording: Recording) -> dict[str, Any]:
     """Saturation, goal spread, episodes that moved the object, and success, of one recording."""
-    travel = np.linalg.norm(recording.achieved_goal - recording.achieved_goal[:, :1], axis=-1).max(axis=1)
+    travel = goal_travel(recording.achieved_goal)
     return {
         "episodes": int(recording.n_episodes),
         "saturated_share": saturated_share(recording.actions),

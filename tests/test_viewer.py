@@ -334,6 +334,18 @@ SMALL = {"width": 1200, "height": 640}  # wide enough that the panel leaves the 
 PANEL_PX = 360  # the live viewer's panel floats over the right of the canvas
 
 
+def _open_settled(browser, url: str):
+    """A page on ``url`` at SMALL, drawn, notifications gone: (page, canvas box, its first settled frame)."""
+    from her_lab.viewer.browser import canvas_box, dismiss_notifications, wait_until_steady
+
+    page = browser.new_page(viewport=SMALL)
+    page.goto(url)
+    box = canvas_box(page)
+    wait_until_steady(page, box)
+    dismiss_notifications(page)
+    return page, box, wait_until_steady(page, box)
+
+
 def _need_chromium() -> None:
     if not CHROMIUM.exists():
         pytest.skip("/usr/bin/chromium is missing (apt-get install -y chromium)")
@@ -395,19 +407,14 @@ def test_browser_sees_the_block_move_the_goal_centred_and_labels_apart(rec: Reco
     _need_chromium()
     from scipy import ndimage
 
-    from her_lab.viewer.browser import canvas_box, chromium, dismiss_notifications, wait_until_steady
+    from her_lab.viewer.browser import chromium, wait_until_steady
 
     moving, s = block_moves_once(rec), 20
     with ReplayViewer(moving, port=0, camera=False) as v, chromium() as browser:
         v.configure_hindsight(set(), labels=False)
         v.set_step(s)
-        page = browser.new_page(viewport=SMALL)
-        page.goto(v.url)
-        box = canvas_box(page)
+        page, box, before = _open_settled(browser, v.url)
         size = {"width": int(box["width"]), "height": int(box["height"])}
-        wait_until_steady(page, box)
-        dismiss_notifications(page)
-        before = wait_until_steady(page, box)
         pose = _client_pose(v)
         np.testing.assert_allclose(pose.position, v.scene.view.position, atol=1e-3)  # the task view first
         v.set_step(s + 1)
@@ -431,12 +438,7 @@ def test_browser_sees_the_block_move_the_goal_centred_and_labels_apart(rec: Reco
         v.set_episode(1)
         v.configure_hindsight({"future", "final"}, k=4, labels=False)
         v.set_step(12)
-        page = browser.new_page(viewport=SMALL)
-        page.goto(v.url)
-        box = canvas_box(page)
-        wait_until_steady(page, box)
-        dismiss_notifications(page)
-        plain = wait_until_steady(page, box)
+        page, box, plain = _open_settled(browser, v.url)
         v.configure_hindsight(labels=True, label_strategy="future")
         v.scene.leaders.visible = False  # (a lifted label's line to its goal may cross the label below)
         labelled = wait_until_steady(page, box)
@@ -462,12 +464,7 @@ def test_browser_exported_html_shows_what_the_live_viewer_shows(rec: Recording, 
     with ReplayViewer(moving, port=0, camera=False) as v, chromium() as browser:
         v.configure_hindsight(set(), labels=False)
         v.set_step(s)
-        page = browser.new_page(viewport=SMALL)
-        page.goto(v.url)
-        box = canvas_box(page)
-        wait_until_steady(page, box)
-        dismiss_notifications(page)
-        live = wait_until_steady(page, box)
+        page, box, live = _open_settled(browser, v.url)
         pose = _client_pose(v)
 
         page.goto(html.as_uri())
