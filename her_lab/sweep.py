@@ -8,9 +8,9 @@ OUT/VARIANT-seedS/ (config.json with its exact command, metrics.csv, checkpoint.
 learning curve, train.log), and its final agent is evaluated on the same ``eval_episodes``
 test goals as every other run (eval seed 0), cached in final_eval.json. A sweep started
 again skips finished runs and resumes killed ones from their last epoch. OUT/summary.json
-holds, per variant, each seed's final success, their IQM with a 95% bootstrap CI, and the
-env steps and wall-clock to 0.9; OUT/summary.png the median success with its
-interquartile band over env steps.
+covers every finished run in OUT, this sweep's and earlier ones': per variant, each seed's
+final success, their IQM with a 95% bootstrap CI, and the env steps and wall-clock to 0.9;
+OUT/summary.png the median success with its interquartile band over env steps.
 
 With no ``--address`` a local Ray runs one run per core (``cpus_per_run`` = 1: one env
 process and one torch thread each). With ``--address`` the runs go to an existing cluster;
@@ -276,6 +276,27 @@ def _describe(result: dict[str, Any]) -> str:
 
 
 # --------------------------------------------------------------------------- summary
+def with_earlier_runs(jobs: Sequence[Job], out: Path) -> list[Job]:
+    """``jobs`` and the finished runs an earlier sweep left in OUT (same env, a known variant,
+    the same number of test episodes), so that a sweep run again for more seeds or another
+    variant summarises the whole folder, not only its own runs. Variants keep their order of
+    first appearance, seeds are sorted."""
+    if not jobs:
+        return []
+    known = {(j.variant, j.seed) for j in jobs}
+    first = jobs[0]
+    earlier = []
+    for config in sorted(out.glob("*/" + runs.CONFIG)):
+        variant, _, seed = config.parent.name.rpartition("-seed")
+        if variant not in VARIANTS or not seed.isdigit() or (variant, int(seed)) in known:
+            continue
+        job = Job(first.env_id, variant, int(seed), config.parent, tuple(VARIANTS[variant]), None, first.eval_episodes)
+        if finished(job) is not None:
+            earlier.append(job)
+    order = list(dict.fromkeys(j.variant for j in [*jobs, *earlier]))
+    return sorted([*jobs, *earlier], key=lambda j: (order.index(j.variant), j.seed))
+
+
 def summarise(env_id: str, jobs: Sequence[Job], out: Path, eval_episodes: int) -> dict[str, Any]:
     """summary.json's content from the run directories (finished runs only)."""
     variants: dict[str, Any] = {}
@@ -342,7 +363,8 @@ def sweep(env_id: str, variants: Sequence[str], seeds: Sequence[int], out: Path,
           extra: Sequence[str] = (), address: str | None = None, cpus_per_run: int = 1, eval_episodes: int = 100,
           progress: bool = True, command: str = "") -> dict[str, Any]:
     """Plan, check, run the grid on Ray, then write OUT/summary.json (with ``command``, the
-    sweep's own) and OUT/summary.png."""
+    sweep's own, and ``commands``, every sweep's that wrote to OUT) and OUT/summary.png over
+    every finished run in OUT."""
     from her_lab.envs import check_env_id, is_goal_env_id
 
     check_env_id(env_id)
@@ -351,7 +373,10 @@ def sweep(env_id: str, variants: Sequence[str], seeds: Sequence[int], out: Path,
     jobs = plan(env_id, variants, seeds, out, epochs, extra, cpus_per_run, eval_episodes)
     started = time.perf_counter()
     results = run_grid(jobs, address, cpus_per_run, progress)
-    summary = {"command": command, **summarise(env_id, jobs, out, eval_episodes)}
+    summary = {"command": command, **summarise(env_id, with_earlier_runs(jobs, out), out, eval_episodes)}
+    before = json.loads((out / SUMMARY).read_text()) if (out / SUMMARY).exists() else {}
+    earlier = before.get("commands") or ([before["command"]] if before.get("command") else [])
+    summary["commands"] = list(dict.fromkeys([*earlier, command]))
     summary["failed"] = {r["name"]: r["error"] for r in results if not r["ok"]}
     summary["sweep_minutes"] = round((time.perf_counter() - started) / 60, 1)
     runs.atomic_write_text(json.dumps(summary, indent=2) + "\n", out / SUMMARY)
@@ -377,4 +402,5 @@ def table(summary: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-__all__ = ["VARIANTS", "Job", "SweepError", "plan", "run_job", "run_grid", "summarise", "sweep", "table"]
+__all__ = ["VARIANTS", "Job", "SweepError", "plan", "run_job", "run_grid", "summarise", "sweep", "table",
+           "with_earlier_runs"]

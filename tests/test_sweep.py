@@ -14,7 +14,7 @@ import pytest
 
 from her_lab import runs
 from her_lab.stats import bootstrap_ci, iqm, steps_to_reach
-from her_lab.sweep import FINAL_EVAL, SUMMARY, SweepError, plan
+from her_lab.sweep import FINAL_EVAL, SUMMARY, SweepError, plan, with_earlier_runs
 from tests.helpers import wait_for
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -76,6 +76,25 @@ def test_bad_sweep_input_is_one_line_exit_2_and_writes_nothing(tmp_path, args, m
     assert done.returncode == 2 and "Traceback" not in done.stderr, done.stderr
     assert message in done.stderr
     assert not out.exists()
+
+
+def _fake_run(out: Path, name: str, epochs: int, eval_epoch: int | None, env_id: str = "FetchReach-v4") -> None:
+    run_dir = out / name
+    run_dir.mkdir(parents=True)
+    (run_dir / runs.CONFIG).write_text(json.dumps({"env_id": env_id, "config": {"epochs": epochs}}))
+    if eval_epoch is not None:
+        (run_dir / FINAL_EVAL).write_text(json.dumps({"epoch": eval_epoch, "episodes": 4, "success_rate": 0.5}))
+
+
+def test_a_sweep_for_more_seeds_summarises_the_runs_already_in_out(tmp_path):
+    _fake_run(tmp_path, "default-seed3", epochs=3, eval_epoch=3)  # finished earlier: joins the summary
+    _fake_run(tmp_path, "none-seed0", epochs=3, eval_epoch=3)  # another variant, finished: joins too
+    _fake_run(tmp_path, "default-seed4", epochs=3, eval_epoch=None)  # never evaluated: left out
+    _fake_run(tmp_path, "default-seed5", epochs=5, eval_epoch=3)  # stopped before its budget: left out
+    _fake_run(tmp_path, "notes-and-plots", epochs=3, eval_epoch=3)  # not a run of the grid
+    jobs = plan("FetchReach-v4", ["default"], [1, 0], tmp_path, eval_episodes=4)
+    names = [j.name for j in with_earlier_runs(jobs, tmp_path)]
+    assert names == ["default-seed0", "default-seed1", "default-seed3", "none-seed0"]
 
 
 # --------------------------------------------------------------------------- a real grid on Ray
