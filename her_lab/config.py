@@ -289,7 +289,10 @@ HER_TUNED: dict[str, HERConfig] = {
     # episode in ten, and only those episodes have rewards that depend on the actions, so
     # half of every minibatch is drawn from them (moved_share). 50 epochs: 400k env steps.
     "FetchPush-v4": _FAST_HER.replace(episodes_per_cycle=4, batch_size=512, cycles=40, epochs=50, moved_share=0.5),
-    "FetchPickAndPlace-v4": _FAST_HER.replace(epochs=200, grasped_start_prob=0.5),
+    # PickAndPlace: half of the training episodes start with the block in the gripper (as the
+    # HER paper's did), so the values of lifting reach the critic before any grasp is learned.
+    # 70 epochs: 560k env steps.
+    "FetchPickAndPlace-v4": _FAST_HER.replace(epochs=70, grasped_start_prob=0.5),
 }
 
 
