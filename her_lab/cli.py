@@ -99,7 +99,8 @@ def build_parser() -> argparse.ArgumentParser:
     rec.add_argument("--out", type=Path, required=True, help="the .npz file to write")
 
     view = sub.add_parser("view", help="replay episodes in the browser (viser 3D view)")
-    view.add_argument("source", help="a checkpoint (episodes are recorded first) or a recording .npz")
+    view.add_argument("source", help="a checkpoint (episodes are recorded first), a recording .npz, or a run "
+                      "directory: follow a training run, replaying each new epoch's agent")
     view.add_argument("--episodes", type=_positive, default=5, help="episodes to record from a checkpoint")
     view.add_argument("--seed", type=int, default=0)
     view.add_argument("--port", type=_port, default=8080, help="the next free port is taken if busy")
@@ -321,6 +322,8 @@ def cmd_record(args: argparse.Namespace) -> int:
 
 
 def cmd_view(args: argparse.Namespace) -> int:
+    if Path(args.source).is_dir():
+        return _follow_run(args)
     rec, agent = _recording_and_agent(args.source, args.episodes, args.seed)
     from her_lab.viewer import ReplayViewer, export_html, export_video
 
@@ -341,6 +344,48 @@ def cmd_view(args: argparse.Namespace) -> int:
     episodes = f"{rec.n_episodes} episode{'s' if rec.n_episodes != 1 else ''}"
     print(f"her_lab viewer: {episodes} of {rec.env_id}; Ctrl+C to stop", flush=True)
     viewer.serve_forever()
+    return 0
+
+
+def _follow_run(args: argparse.Namespace) -> int:
+    """`her-lab view RUN_DIR`: replay each new epoch's agent of a training run as it learns."""
+    import time
+
+    import torch
+
+    from her_lab.envs import is_goal_env_id
+    from her_lab.viewer import ReplayViewer
+    from her_lab.viewer.follow import RunFollower, check_run_dir, replay_epoch
+
+    run_dir = Path(args.source)
+    try:
+        check_run_dir(run_dir)
+    except ValueError as err:
+        raise UsageError(str(err)) from None
+    if args.export_html or args.export_video:
+        raise UsageError(f"--export-html and --export-video replay one agent: give {run_dir / 'checkpoint.pt'}")
+    config = run_dir / "config.json"
+    env_id = json.loads(config.read_text()).get("env_id") if config.exists() else None
+    if env_id is not None and not is_goal_env_id(env_id):
+        raise UsageError(f"{run_dir} is a {env_id} run; the viewer replays Fetch (goal env) agents only")
+    os.nice(10)  # the training run comes first on the cores
+    torch.set_num_threads(1)
+    checkpoint = run_dir / "checkpoint.pt"
+    if not checkpoint.exists():
+        print(f"her_lab viewer: waiting for {checkpoint} (written at the end of the run's first epoch)", flush=True)
+        while not checkpoint.exists():
+            time.sleep(2.0)
+    replay = replay_epoch(run_dir, args.episodes, args.seed)
+    viewer = ReplayViewer(replay.recording, agent=replay.agent, port=args.port, host=args.host).start()
+    follower = RunFollower(viewer, run_dir, args.episodes, args.seed)
+    follower.show(replay)
+    follower.start()
+    print(f"her_lab viewer: following {run_dir} from epoch {replay.epoch}: each new epoch's agent on the same "
+          f"{args.episodes} goals; Ctrl+C to stop", flush=True)
+    try:
+        viewer.serve_forever()
+    finally:
+        follower.stop()
     return 0
 
 

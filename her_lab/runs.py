@@ -178,6 +178,15 @@ def atomic_torch_save(obj: Any, path: Path) -> None:
         torch.save(obj, f)
 
 
+def file_signature(path: Path) -> tuple[int, int] | None:
+    """(mtime in ns, size) of ``path``, None if it is absent: changes when the file is replaced."""
+    try:
+        st = Path(path).stat()
+    except OSError:
+        return None
+    return st.st_mtime_ns, st.st_size
+
+
 def atomic_write_text(text: str, path: Path) -> None:
     with atomic_file(path, "w") as f:
         f.write(text)

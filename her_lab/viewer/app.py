@@ -20,6 +20,7 @@ import numpy as np
 
 from her_lab.her import RELABELLING_STRATEGIES, GoalStrategy
 from her_lab.record import GoalAgentLike, Recording, RecordingError, restore_state
+from her_lab.runs import file_signature
 from her_lab.viewer.analysis import (
     AgentCallbacks,
     HindsightMarkers,
@@ -68,6 +69,7 @@ class ReplayViewer:
         self._grid = goal_grid(recording)
         self._source: dict[str, Any] | None = None  # the watched recording file, see watch()
         self.reload_status = ""
+        self.status = ""  # the panel's status line, see set_status()
 
     # ------------------------------------------------------------------ lifecycle
     @property
@@ -248,11 +250,12 @@ class ReplayViewer:
         """Reload the recording whenever the file at ``path`` is replaced (re-recorded after
         more training, say); a broken or foreign file is reported and the old one kept."""
         path = Path(path)
-        self._source = {"path": path, "signature": _file_signature(path), "interval": interval, "next": 0.0}
+        self._source = {"path": path, "signature": file_signature(path), "interval": interval, "next": 0.0}
         return self
 
-    def reload_recording(self, recording: Recording) -> None:
-        """Show ``recording`` instead of the current one (same env id); every client follows."""
+    def reload_recording(self, recording: Recording, agent: GoalAgentLike | None = None) -> None:
+        """Show ``recording`` instead of the current one (same env id); every client follows.
+        ``agent``, if given, replaces the agent behind the Q landscape and the what-if goal."""
         recording.check()
         if recording.env_id != self.recording.env_id:
             raise RecordingError(f"the new recording is of {recording.env_id}, the viewer shows "
@@ -260,6 +263,7 @@ class ReplayViewer:
         self._require_started()
         with self._lock:
             self.recording = self.scene.recording = recording
+            self._agent = agent if agent is not None else self._agent
             if self._agent is not None:
                 self.callbacks = agent_callbacks(self._agent, recording)
             self._plots.clear()
@@ -273,13 +277,19 @@ class ReplayViewer:
             self._place_what_if_gizmo()
             self.set_step(min(self.step, recording.horizon))
 
+    def set_status(self, text: str) -> None:
+        """The status line under the episode list (markdown), e.g. which epoch of a run is shown."""
+        self._require_started()
+        self.status = text
+        self._gui["status"].content = text
+
     def _check_source(self) -> None:
         """Called from the playback thread: reload the watched file once it has changed."""
         src = self._source
         if src is None or time.monotonic() < src["next"]:
             return
         src["next"] = time.monotonic() + src["interval"]
-        signature = _file_signature(src["path"])
+        signature = file_signature(src["path"])
         if signature is None or signature == src["signature"]:
             return  # unchanged, or gone for a moment while it is being replaced
         src["signature"] = signature
@@ -414,14 +424,6 @@ class ReplayViewer:
 
         self.episode_labels = _episode_labels(self.recording)
         self._gui = gui.build(self)
-
-
-def _file_signature(path: Path) -> tuple[int, int] | None:
-    try:
-        st = path.stat()
-    except OSError:
-        return None
-    return st.st_mtime_ns, st.st_size
 
 
 def goals_table(markers: list[HindsightMarkers], step: int, horizon: int) -> str:

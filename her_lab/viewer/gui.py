@@ -36,6 +36,7 @@ def build(v: "ReplayViewer") -> dict[str, Any]:
 
 def _replay_controls(v: "ReplayViewer", h: dict[str, Any]) -> None:
     gui, rec = v.server.gui, v.recording
+    h["status"] = gui.add_markdown(v.status)
     h["episode"] = gui.add_dropdown("Episode", options=v.episode_labels, initial_value=v.episode_labels[0])
     h["play"] = gui.add_button("Play", icon=viser.Icon.PLAYER_PLAY)
     h["speed"] = gui.add_dropdown("Speed", options=list(SPEEDS), initial_value="1x")
