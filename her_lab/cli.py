@@ -99,7 +99,11 @@ def build_parser() -> argparse.ArgumentParser:
     rec.add_argument("--out", type=Path, required=True, help="the .npz file to write")
 
     view = sub.add_parser("view", help="replay episodes in the browser (viser 3D view)")
-    view.add_argument("source", help="a checkpoint (episodes are recorded first) or a recording .npz")
+    view.add_argument("source", help="a checkpoint (episodes are recorded first), a recording .npz, or a run's "
+                                     "resume_state-NNNN.pt (its checkpoint's episodes, with the buffer's goals)")
+    view.add_argument("--buffer", action="store_true",
+                      help="open with the buffer's goals shown (HER tab): a recording's own episodes, or the "
+                           "replay buffer of a checkpoint's run (its resume state); on for a resume state")
     view.add_argument("--episodes", type=_positive, default=5, help="episodes to record from a checkpoint")
     view.add_argument("--seed", type=int, default=0)
     view.add_argument("--port", type=_port, default=8080, help="the next free port is taken if busy")
@@ -320,8 +324,45 @@ def cmd_record(args: argparse.Namespace) -> int:
     return 0
 
 
+def _is_resume_state(path: Path) -> bool:
+    from her_lab.runs import RESUME_STATES
+
+    return path.suffix == ".pt" and path.match(RESUME_STATES)
+
+
+def _buffer_file(source: Path) -> Path | None:
+    """Where ``view --buffer`` reads stored episodes: the resume state itself, the one a
+    checkpoint's run directory holds beside it, or None for a recording (its own episodes)."""
+    from her_lab.runs import load_checkpoint
+
+    if source.suffix == ".npz":
+        return None
+    if _is_resume_state(source):
+        return source
+    ckpt_path = source / "checkpoint.pt" if source.is_dir() else source
+    state = load_checkpoint(ckpt_path)["progress"].get("resume_state")
+    if state is None or not (ckpt_path.parent / state).exists():
+        raise UsageError(f"--buffer: no replay buffer beside {ckpt_path} (a shipped checkpoint carries none); "
+                         "give a run directory's checkpoint.pt or resume_state-NNNN.pt, or a recording .npz")
+    return ckpt_path.parent / state
+
+
 def cmd_view(args: argparse.Namespace) -> int:
-    rec, agent = _recording_and_agent(args.source, args.episodes, args.seed)
+    from her_lab.goal_clouds import load_stored_episodes
+    from her_lab.runs import CHECKPOINT
+
+    source = Path(args.source)
+    with_buffer = args.buffer or _is_resume_state(source)
+    if with_buffer and (args.export_html or args.export_video):
+        raise UsageError("the buffer's goals are shown by the live viewer only: leave out --export-html/--export-video "
+                         "or view a checkpoint or recording")
+    buffer_file = _buffer_file(source) if with_buffer else None
+    if _is_resume_state(source) and not (source.parent / CHECKPOINT).exists():
+        raise UsageError(f"no {CHECKPOINT} beside {source} to record the run's episodes with; "
+                         "keep the resume state in its run directory")
+    episodes_from = str(source.parent / CHECKPOINT) if _is_resume_state(source) else args.source
+    rec, agent = _recording_and_agent(episodes_from, args.episodes, args.seed)
+    buffer = load_stored_episodes(buffer_file) if buffer_file is not None else None
     from her_lab.viewer import ReplayViewer, export_html, export_video
 
     if args.export_html or args.export_video:
@@ -334,8 +375,11 @@ def cmd_view(args: argparse.Namespace) -> int:
         if args.export_video:
             print(f"wrote {export_video(rec, args.export_video, episode=args.episode)}")
         return 0
-    viewer = ReplayViewer(rec, agent=agent, port=args.port, host=args.host).start()
-    if Path(args.source).suffix == ".npz":
+    viewer = ReplayViewer(rec, agent=agent, port=args.port, host=args.host, buffer=buffer).start()
+    if with_buffer:
+        viewer.show_buffer_goals(True)
+        print(f"her_lab viewer: buffer goals of {viewer.buffer_episodes.source} (HER tab, Buffer goals)")
+    if source.suffix == ".npz":
         viewer.watch(args.source)  # re-record to the same file and the browser follows
     # (start() has printed the URL)
     episodes = f"{rec.n_episodes} episode{'s' if rec.n_episodes != 1 else ''}"

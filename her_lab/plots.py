@@ -9,10 +9,14 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
+import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
+
+if TYPE_CHECKING:
+    from her_lab.goal_clouds import GoalCloud
 
 
 def _is_number(value: Any) -> bool:
@@ -74,6 +78,50 @@ def plot_curves(curves: dict[str, tuple[Sequence[float], Sequence[float]]], path
     ax.set_title(title)
     ax.grid(alpha=0.3)
     ax.legend()
+    fig.tight_layout()
+    if path is not None:
+        save_figure(fig, path)
+    return fig
+
+
+STRATEGY_COLORS = {"final": "tab:red", "future": "tab:green", "episode": "tab:purple", "random": "tab:brown"}
+"""One colour per relabelling strategy, in every picture of hindsight goals and in the viewer."""
+DESIRED_COLOR = "tab:blue"
+"""The desired goals g (the viewer's goal sphere is blue too)."""
+
+
+def plot_goal_clouds(clouds: dict[str, GoalCloud], desired_goals: np.ndarray, path: Path | None = None, *,
+                     table: tuple[float, float, float, float] | None = None, max_points: int = 4000,
+                     seed: int = 0, title: str = "", dpi: int = 100) -> Figure:
+    """Top-down (x, y) view of each strategy's hindsight goals over a buffer, one panel per
+    strategy, the desired goals (E, 3) in every panel beside them.
+
+    ``clouds``: her_lab.goal_clouds.goal_clouds(...); each panel draws at most
+    ``max_points`` of its goals (sampled) and names its share of reward 0. ``table``: the
+    table top (x_min, x_max, y_min, y_max), her_lab.goal_clouds.table_extent(env).
+    """
+    from matplotlib.patches import Rectangle
+
+    rng = np.random.default_rng(seed)
+    desired = np.asarray(desired_goals)
+    fig = Figure(figsize=(3.0 * len(clouds) + 0.4, 3.6), dpi=dpi)
+    axes = fig.subplots(1, len(clouds), sharex=True, sharey=True, squeeze=False)[0]
+    for ax, (name, cloud) in zip(axes, clouds.items()):
+        shown = cloud.subsample(max_points, rng)
+        if table is not None:
+            x0, x1, y0, y1 = table
+            ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, facecolor="0.93", edgecolor="0.6", lw=0.8, zorder=0))
+        ax.scatter(shown.goals[:, 0], shown.goals[:, 1], s=4, alpha=0.35, color=STRATEGY_COLORS.get(name, "k"),
+                   lw=0, label=f"{name} goals g'")
+        ax.scatter(desired[:, 0], desired[:, 1], s=14, marker="x", lw=0.8, color=DESIRED_COLOR, label="desired goals g")
+        ax.set_title(f"{name}: {len(cloud)} goals, r = 0 for {cloud.reached_share:.0%}", fontsize=9)
+        ax.set_xlabel("x (m)")
+        ax.set_aspect("equal", adjustable="box")
+        ax.grid(alpha=0.3)
+        ax.legend(loc="upper left", fontsize=7, markerscale=2)
+    axes[0].set_ylabel("y (m)")
+    if title:
+        fig.suptitle(title, fontsize=10)
     fig.tight_layout()
     if path is not None:
         save_figure(fig, path)

@@ -243,3 +243,38 @@ def load_checkpoint(path: Path, env_id: str | None = None) -> dict[str, Any]:
     if env_id is not None and ckpt["env_id"] != env_id:
         raise CheckpointError(f"{path} was trained on {ckpt['env_id']}, not {env_id}")
     return ckpt
+
+
+RESUME_STATE_KEYS = ("epoch", "buffer", "rng")
+
+
+def _numpy_safe_globals() -> list[Any]:
+    """The numpy names a resume state's pickled arrays need (and nothing that runs code)."""
+    import numpy as np
+
+    dtypes = [type(np.dtype(name)) for name in ("float32", "float64", "int64", "int32", "uint8", "bool")]
+    core = getattr(np, "_core", None) or np.core  # (numpy 1.26 calls it np.core)
+    return [core.multiarray._reconstruct, np.ndarray, np.dtype, *dtypes]
+
+
+def load_resume_state(path: Path) -> dict[str, Any]:
+    """Load a ``resume_state-NNNN.pt`` (replay buffer and RNG states after an epoch) with
+    ``weights_only=True`` (numpy arrays allowed); raise CheckpointError saying what is wrong."""
+    path = Path(path)
+    if not path.is_file():
+        raise CheckpointError(f"resume state {path} does not exist; a HER run with a run directory writes "
+                              f"one after each epoch ({RESUME_STATE.format(epoch=1)}, ...)")
+    try:
+        with torch.serialization.safe_globals(_numpy_safe_globals()):
+            state = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as err:  # noqa: BLE001 - as load_checkpoint: junk fails in many ways
+        raise CheckpointError(f"{path} is not a her_lab resume state, or it is corrupt or truncated "
+                              f"({type(err).__name__}); a run writes them as {RESUME_STATES}") from err
+    if isinstance(state, dict) and all(k in state for k in REQUIRED_KEYS):
+        raise CheckpointError(f"{path} is a her_lab checkpoint (the agent), not a resume state; the run's "
+                              f"replay buffer is in the {RESUME_STATES} beside it")
+    if not isinstance(state, dict) or any(k not in state for k in RESUME_STATE_KEYS) \
+            or not isinstance(state["buffer"], dict) or any(k not in state["buffer"] for k in ("ag", "g")):
+        raise CheckpointError(f"{path} is not a her_lab resume state (it needs the keys {list(RESUME_STATE_KEYS)}, "
+                              "a buffer with 'ag' and 'g')")
+    return state

@@ -3,9 +3,11 @@
 Panel: episode selector, play/pause, speed, step slider, the camera views (task or
 whole robot), the MuJoCo camera image and an episode plot (Q, distance, reward,
 cursor at the step); HER tab: hindsight goals per strategy (k selectable, one
-strategy labelled, all listed with source step and reward), Q landscape and the
-what-if goal. The viewer holds no RL
-logic: hindsight markers come from viewer.analysis, Q and rollouts from callbacks.
+strategy labelled, all listed with source step and reward), the buffer's goals (the
+hindsight goals each strategy gives every stored transition, beside the desired
+goals), Q landscape and the what-if goal. The viewer holds no RL logic: hindsight
+markers come from viewer.analysis, buffer goals from her_lab.goal_clouds, Q and
+rollouts from callbacks.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from her_lab.goal_clouds import GoalCloud, StoredEpisodes, cloud_table, goal_clouds
 from her_lab.her import RELABELLING_STRATEGIES, GoalStrategy
 from her_lab.record import GoalAgentLike, Recording, RecordingError, restore_state
 from her_lab.viewer.analysis import (
@@ -34,17 +37,27 @@ from her_lab.viewer.plot import EpisodePlot
 
 STRATEGIES = RELABELLING_STRATEGIES
 CAMERA_MIN_INTERVAL = 0.15  # seconds between camera frames: keeps playback cheap
+BUFFER_POINTS = 1000  # buffer goals drawn per strategy (a sample): keeps the browser fast
+BUFFER_K = 4  # hindsight goals per stored transition in the buffer's clouds
 
 
 class ReplayViewer:
     """Serve ``recording`` at http://host:port (the next free port if it is busy; 0 =
     any free port). ``agent`` (or ``callbacks``) enables the Q landscape and what-if
-    goal. ``camera=False`` or a missing GL backend runs without camera images."""
+    goal. ``camera=False`` or a missing GL backend runs without camera images.
+    ``buffer``: the stored episodes whose goal clouds the Buffer control shows (a run's
+    replay buffer, her_lab.goal_clouds.load_stored_episodes); default the recording's own."""
 
     def __init__(self, recording: Recording, agent: GoalAgentLike | None = None, port: int = 8080,
                  host: str = "127.0.0.1", callbacks: AgentCallbacks | None = None, camera: bool = True,
-                 camera_size: int = 480):
+                 camera_size: int = 480, buffer: StoredEpisodes | None = None):
         recording.check()
+        if buffer is not None and buffer.env_id != recording.env_id:
+            raise RecordingError(f"the buffer is of {buffer.env_id}, the recording of {recording.env_id}: "
+                                 "show a buffer beside episodes of the same env")
+        self.buffer = buffer
+        self.buffer_on, self.buffer_points, self.buffer_strategies = False, BUFFER_POINTS, set(STRATEGIES)
+        self.buffer_clouds: dict[str, GoalCloud] = {}
         self.recording, self.host, self.requested_port = recording, host, port
         self._agent = agent if callbacks is None else None
         self.callbacks = callbacks or (agent_callbacks(agent, recording) if agent is not None else AgentCallbacks())
@@ -220,6 +233,51 @@ class ReplayViewer:
             self._gui["q_on"].value = self.q_landscape_on
             self.set_step(self.step)
 
+    @property
+    def buffer_episodes(self) -> StoredEpisodes:
+        """The stored episodes of the Buffer control: ``buffer``, else the recording's."""
+        return self.buffer if self.buffer is not None else StoredEpisodes.from_recording(self.recording)
+
+    def show_buffer_goals(self, on: bool, strategies: set[str] | None = None, max_points: int | None = None) -> None:
+        """Show (or hide) the hindsight goals each strategy gives the buffer's transitions
+        (her_lab.goal_clouds, k = BUFFER_K), at most ``max_points`` drawn per strategy, and
+        the desired goals; the panel lists each strategy's goals, spread and share of r = 0."""
+        self._require_started()
+        with self._lock:
+            if strategies is not None:
+                unknown = set(strategies) - set(STRATEGIES)
+                if unknown or not strategies:
+                    raise ValueError(f"unknown strategies {sorted(unknown)}; choose one or more of {STRATEGIES}")
+                self.buffer_strategies = set(strategies)
+            if max_points is not None:
+                self.buffer_points = max(1, int(max_points))
+            self.buffer_on = bool(on)
+            self.syncing_gui = True
+            try:
+                self._gui["buffer_on"].value = self.buffer_on
+                self._gui["buffer_points"].value = int(np.clip(self.buffer_points, 100, 5000))
+                self._gui["buffer_strategy"].value = _strategy_choice(self.buffer_strategies)
+            finally:
+                self.syncing_gui = False
+            self._draw_buffer_goals()
+
+    def _draw_buffer_goals(self) -> None:
+        if not self.buffer_on:
+            self.scene.set_buffer_goals(None)
+            self._gui["buffer_text"].content = f"*{self.buffer_episodes.source}*"
+            return
+        episodes = self.buffer_episodes
+        if not self.buffer_clouds:  # computed once per buffer, then only redrawn
+            self.buffer_clouds = goal_clouds(episodes, BUFFER_K, self._reward_fn, np.random.default_rng(0))
+        shown = {s: c for s, c in self.buffer_clouds.items() if s in self.buffer_strategies}
+        rng = np.random.default_rng(1)
+        self.scene.set_buffer_goals({s: c.subsample(self.buffer_points, rng).goals for s, c in shown.items()},
+                                    episodes.desired_goals)
+        drawn = min(self.buffer_points, max((len(c) for c in shown.values()), default=0))
+        self._gui["buffer_text"].content = "\n".join([
+            f"{episodes.source}: {episodes.n_episodes} episodes, k = {BUFFER_K} goals per transition, "
+            f"up to {drawn} drawn per strategy; blue diamonds: desired goals g.", "", cloud_table(self.buffer_clouds)])
+
     def _place_what_if_gizmo(self) -> None:
         gizmo = self._gui.get("gizmo")
         if gizmo is not None:
@@ -264,6 +322,9 @@ class ReplayViewer:
                 self.callbacks = agent_callbacks(self._agent, recording)
             self._plots.clear()
             self._grid = goal_grid(recording)
+            if self.buffer is None:  # the clouds were the old recording's
+                self.buffer_clouds = {}
+                self._draw_buffer_goals()
             self.episode_labels = _episode_labels(recording)
             self.episode = min(self.episode, recording.n_episodes - 1)
             self._gui["episode"].options = self.episode_labels
@@ -434,6 +495,11 @@ def goals_table(markers: list[HindsightMarkers], step: int, horizon: int) -> str
     if not rows:
         return "*no strategy chosen*"
     return "\n".join([f"goals for transition t = {step}:", "", "| strategy | j | r | g' |", "|---|---|---|---|", *rows])
+
+
+def _strategy_choice(strategies: set[str]) -> str:
+    """The Buffer control's dropdown entry for a set of strategies: "all" or the one."""
+    return next(iter(strategies)) if len(strategies) == 1 else "all"
 
 
 def _episode_labels(recording: Recording) -> list[str]:

@@ -25,6 +25,7 @@ def build(v: "ReplayViewer") -> dict[str, Any]:
         _replay_controls(v, h)
     with tabs.add_tab("HER", icon=viser.Icon.TARGET):
         _hindsight_controls(v, h)
+        _buffer_controls(v, h)
         _q_controls(v, h)
         _what_if_controls(v, h)
     with tabs.add_tab("Visualization", icon=viser.Icon.EYE):
@@ -112,6 +113,28 @@ def _hindsight_controls(v: "ReplayViewer", h: dict[str, Any]) -> None:
     def _(_: Any) -> None:
         v.marker_seed += 1
         _redraw(v)
+
+
+def _buffer_controls(v: "ReplayViewer", h: dict[str, Any]) -> None:
+    gui = v.server.gui
+    with gui.add_folder("Buffer goals", expand_by_default=False):
+        gui.add_markdown("The hindsight goals each strategy gives every stored transition, coloured by "
+                         "strategy: final red, future green, episode purple, random brown.")
+        h["buffer_on"] = gui.add_checkbox("Show the buffer's goals", initial_value=v.buffer_on)
+        h["buffer_strategy"] = gui.add_dropdown("Strategies", options=["all", *STRATEGIES], initial_value="all")
+        h["buffer_points"] = gui.add_slider("Points per strategy", min=100, max=5000, step=100,
+                                            initial_value=v.buffer_points, hint="a sample is drawn: keeps the browser fast")
+        h["buffer_text"] = gui.add_markdown(f"*{v.buffer_episodes.source}*")
+
+    def _changed(_: Any) -> None:
+        if v.syncing_gui:
+            return
+        choice = h["buffer_strategy"].value
+        v.show_buffer_goals(bool(h["buffer_on"].value), set(STRATEGIES) if choice == "all" else {choice},
+                            int(h["buffer_points"].value))
+
+    for key in ("buffer_on", "buffer_strategy", "buffer_points"):
+        h[key].on_update(_changed)
 
 
 def _q_controls(v: "ReplayViewer", h: dict[str, Any]) -> None:

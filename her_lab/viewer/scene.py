@@ -1,7 +1,7 @@
 """The 3D scene of a replay, without GUI: the Fetch robot and table (mjviser, in the
 model's own colours), the desired goal with its success radius, the achieved goal,
-trails, hindsight markers with their labels, the Q landscape and what-if
-trajectories, and the camera views. Shared by the live viewer and export_html, so
+trails, hindsight markers with their labels, the Q landscape, what-if
+trajectories, the buffer's hindsight goal clouds, and the camera views. Shared by the live viewer and export_html, so
 both show the same first view."""
 
 from __future__ import annotations
@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 
 from her_lab.her import GoalStrategy
+from her_lab.plots import STRATEGY_COLORS
 from her_lab.record import Recording, restore_state
 from her_lab.viewer.analysis import HindsightMarkers, WhatIf
 from her_lab.viewer.layout import CameraPose, disc_box, layout_labels, task_view
@@ -27,6 +28,7 @@ LEADER_RGB = (90, 90, 90)
 DIM = 0.35  # brightness of the trail after the current step
 LABEL_SCALE = 1.0  # viser font_screen_scale of the hindsight labels: 12 px per em
 MERGE_RADIUS = 0.015  # m: hindsight goals this close with the same reward share one label
+BUFFER_POINT_SIZE = 0.012  # m: the points of the buffer's goal clouds
 _MUJOCO_DEFAULT_RGBA = (0.5, 0.5, 0.5, 1.0)
 
 
@@ -44,6 +46,13 @@ def value_colors(values: np.ndarray) -> np.ndarray:
     span = np.ptp(v) if v.size and np.isfinite(v).all() else 0.0
     unit = (v - v.min()) / span if span > 0 else np.full(v.shape, 0.5)
     return (colormaps["viridis"](unit)[:, :3] * 255).astype(np.uint8)
+
+
+def strategy_rgb(strategy: str) -> tuple[int, int, int]:
+    """The colour of ``strategy`` in the pictures (her_lab.plots.STRATEGY_COLORS), as 0-255 RGB."""
+    from matplotlib.colors import to_rgb
+
+    return tuple(int(round(255 * c)) for c in to_rgb(STRATEGY_COLORS[strategy]))  # type: ignore[return-value]
 
 
 def apply_view(server: Any, pose: CameraPose, clients: bool = True) -> None:
@@ -149,6 +158,7 @@ class ReplayScene:
         self.episode, self.step = 0, 0
         self.view = task_view(recording)  # the first view; the labels are laid out for it
         self._markers: dict[str, Any] = {}
+        self._buffer_nodes: dict[str, Any] = {}
         self._labels: list[Any] = []
         self.label_texts: list[str] = []
         self.label_layout = layout_labels(np.zeros((0, 3)), [], self.view)
@@ -271,6 +281,30 @@ class ReplayScene:
         self.q_cloud.points = points.astype(np.float32)
         self.q_cloud.colors = value_colors(q)
         self.q_cloud.visible = True
+
+    def set_buffer_goals(self, clouds: dict[str, np.ndarray] | None, desired: np.ndarray | None = None) -> None:
+        """Draw each strategy's buffer goals (N, 3) as points in its colour and the desired
+        goals (E, 3) in the goal's blue, under /overlays/buffer; None removes them all."""
+        for handle in self._buffer_nodes.values():
+            handle.remove()
+        self._buffer_nodes.clear()
+        if clouds is None:
+            return
+        scene = self.server.scene
+        for name, points in clouds.items():
+            if len(points):
+                self._buffer_nodes[name] = scene.add_point_cloud(
+                    f"/overlays/buffer/{name}", np.asarray(points, np.float32), strategy_rgb(name),
+                    point_size=BUFFER_POINT_SIZE, point_shape="circle", precision="float32")
+        if desired is not None and len(desired):
+            self._buffer_nodes["desired"] = scene.add_point_cloud(
+                "/overlays/buffer/desired", np.asarray(desired, np.float32), GOAL_RGB,
+                point_size=1.6 * BUFFER_POINT_SIZE, point_shape="diamond", precision="float32")
+
+    @property
+    def buffer_node_names(self) -> list[str]:
+        """The scene nodes of the buffer's goal clouds now drawn (strategies, then "desired")."""
+        return [h.name for h in self._buffer_nodes.values()]
 
     def set_what_if(self, result: WhatIf | None) -> None:
         """Draw a what-if rollout beside the recorded trails; None hides it."""
