@@ -164,7 +164,7 @@ class Recording:
                                  "(or her_lab.record.record_episodes)")
         try:
             npz = np.load(path, allow_pickle=False)
-        except (OSError, EOFError, ValueError) as err:  # (numpy's text for junk suggests allow_pickle: not for us)
+        except (OSError, EOFError, ValueError, zipfile.BadZipFile) as err:  # (numpy's text for junk suggests allow_pickle: not for us)
             raise RecordingError(f"{path} is not an .npz recording ({type(err).__name__}); "
                                  "make one with `her-lab record`") from err
         if not isinstance(npz, np.lib.npyio.NpzFile):
