@@ -11,6 +11,7 @@ The public surface, by step of the pseudocode (report Figures 1.1 and 1.2):
 * checkpoints    ``load_checkpoint``, ``evaluate_checkpoint``
 * debugging      ``record_episodes``, ``Recording``, ``restore_state``; the 3D viewer is
                  ``her_lab.viewer.ReplayViewer`` (imported on demand: it probes the GL backend)
+                 and the goals each strategy gives a whole buffer are ``her_lab.goal_clouds``
 """
 
 import os as _os

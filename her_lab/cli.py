@@ -357,12 +357,12 @@ def cmd_view(args: argparse.Namespace) -> int:
         raise UsageError("the buffer's goals are shown by the live viewer only: leave out --export-html/--export-video "
                          "or view a checkpoint or recording")
     buffer_file = _buffer_file(source) if with_buffer else None
+    buffer = load_stored_episodes(buffer_file) if buffer_file is not None else None  # (checked before recording)
     if _is_resume_state(source) and not (source.parent / CHECKPOINT).exists():
         raise UsageError(f"no {CHECKPOINT} beside {source} to record the run's episodes with; "
                          "keep the resume state in its run directory")
     episodes_from = str(source.parent / CHECKPOINT) if _is_resume_state(source) else args.source
     rec, agent = _recording_and_agent(episodes_from, args.episodes, args.seed)
-    buffer = load_stored_episodes(buffer_file) if buffer_file is not None else None
     from her_lab.viewer import ReplayViewer, export_html, export_video
 
     if args.export_html or args.export_video:

@@ -53,6 +53,21 @@ def test_non_positive_steps_is_a_usage_error(capsys):
     assert "must be a positive integer" in capsys.readouterr().err
 
 
+def test_view_buffer_errors_come_before_any_recording(tmp_path, capsys):
+    """view --buffer: a shipped checkpoint has no replay buffer beside it, the exports show no
+    buffer, and a junk resume state or one without its run's checkpoint is refused."""
+    shipped = str(REPO / "assets" / "checkpoints" / "FetchPush-v4.pt")
+    assert main(["view", shipped, "--buffer"]) == 2
+    assert "--buffer: no replay buffer beside" in capsys.readouterr().err
+    assert main(["view", shipped, "--buffer", "--export-html", str(tmp_path / "x.html")]) == 2
+    assert "shown by the live viewer only" in capsys.readouterr().err
+    junk = tmp_path / "resume_state-0001.pt"
+    junk.write_bytes(b"not a pickle")
+    assert main(["view", str(junk)]) == 2
+    assert "is not a her_lab resume state, or it is corrupt" in capsys.readouterr().err
+    assert not (tmp_path / "x.html").exists()
+
+
 @pytest.mark.parametrize("junk", [b"not a checkpoint at all", b"junk\n", b"hello", b"abcdefgh12345"])
 def test_junk_checkpoints_are_corrupt_not_a_traceback(junk, tmp_path, capsys):
     """The unpickler fails on junk in many ways (KeyError, IndexError, ...): one message for all."""

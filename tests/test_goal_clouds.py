@@ -10,6 +10,7 @@ import pytest
 
 from her_lab import runs
 from her_lab.buffers import MOVED_METRES, goal_travel
+from her_lab.cli import _buffer_file
 from her_lab.config import her_preset
 from her_lab.envs import make_env, reward_function
 from her_lab.goal_clouds import StoredEpisodes, cloud_rows, goal_cloud, goal_clouds, load_stored_episodes
@@ -102,6 +103,8 @@ def test_stored_episodes_of_a_resume_state_are_its_replay_buffer(tmp_path) -> No
     np.testing.assert_array_equal(stored.desired_goals, buffer["g"][:, 0])
     with pytest.raises(runs.CheckpointError, match="is a her_lab checkpoint .*not a resume state"):
         load_stored_episodes(tmp_path / runs.CHECKPOINT)
+    # `her-lab view RUN_DIR/checkpoint.pt --buffer` reads the resume state its checkpoint names
+    assert _buffer_file(tmp_path / runs.CHECKPOINT) == _buffer_file(tmp_path) == state_path
 
 
 @pytest.mark.parametrize("content", [b"", b"not a pickle at all", b"PK\x03\x04 broken zip"])

@@ -12,8 +12,10 @@ import mujoco
 import numpy as np
 import pytest
 
+from her_lab.goal_clouds import StoredEpisodes
+from her_lab.her import RELABELLING_STRATEGIES as STRATEGIES
 from her_lab.her import candidate_goals
-from her_lab.record import Recording, record_episodes
+from her_lab.record import Recording, RecordingError, record_episodes
 from her_lab.viewer import ReplayViewer, export_html, export_video, render_frames
 from her_lab.viewer.analysis import HindsightMarkers
 from her_lab.viewer.browser import CHROMIUM, CHROMIUM_ARGS
@@ -231,6 +233,31 @@ def test_camera_image_and_timings(viewer: ReplayViewer) -> None:
     img = viewer.render_camera(0, 10)
     assert img.shape == (480, 480, 3) and img.std() > 5
     assert "camera" in viewer._gui
+
+
+def test_buffer_goals_control_adds_and_removes_scene_nodes(viewer: ReplayViewer, rec: Recording) -> None:
+    scene = viewer.server.scene
+    viewer.show_buffer_goals(True, max_points=30)
+    names = [f"/overlays/buffer/{s}" for s in ("final", "future", "episode", "random", "desired")]
+    assert viewer.scene.buffer_node_names == names and all(scene.get_handle_by_name(n) for n in names)
+    for strategy, cloud in viewer.buffer_clouds.items():
+        drawn = np.asarray(scene.get_handle_by_name(f"/overlays/buffer/{strategy}").points)
+        assert len(drawn) == 30 and all((np.abs(cloud.goals - p).max(1) < 1e-6).any() for p in drawn)
+    np.testing.assert_allclose(scene.get_handle_by_name(names[-1]).points, rec.desired_goal[:, 0], atol=1e-6)
+    assert "| future |" in viewer._gui["buffer_text"].content and viewer._gui["buffer_on"].value
+    viewer.show_buffer_goals(True, {"final"})
+    assert viewer.scene.buffer_node_names == [names[0], names[-1]] and scene.get_handle_by_name(names[1]) is None
+    assert viewer._gui["buffer_strategy"].value == "final"
+    viewer.show_buffer_goals(False, set(STRATEGIES))
+    assert viewer.scene.buffer_node_names == [] and not any(scene.get_handle_by_name(n) for n in names)
+    with pytest.raises(ValueError, match="unknown strategies"):
+        viewer.show_buffer_goals(True, {"fancy"})
+
+
+def test_a_buffer_of_another_env_is_refused(rec: Recording) -> None:
+    other = StoredEpisodes("FetchReach-v4", rec.achieved_goal, rec.desired_goal[:, 0], "reach")
+    with pytest.raises(RecordingError, match="the buffer is of FetchReach-v4"):
+        ReplayViewer(rec, buffer=other)
 
 
 def test_q_landscape_needs_an_agent(viewer: ReplayViewer) -> None:
