@@ -397,8 +397,11 @@ def block_moves_once(rec: Recording, e: int = 0, s: int = 20, shift: float = 0.0
 
 
 @pytest.mark.browser
-@pytest.mark.xfail(strict=False, reason="known failure, issue 21 item 5 open: on a clean clone 1.9% of the pixels away "
-                   "from the block change between two steps (limit 0.2%); the cause is not found yet")
+# Expected to fail (not strict): on a clean clone, stepping the live viewer once changes 1.9% of the scene's
+# pixels away from the block's screen region, where the check allows 0.2%, so "the block moves and almost nothing
+# else changes" does not hold; what else changes on screen is not known.
+@pytest.mark.xfail(strict=False, reason="one step changes 1.9% of the pixels away from the block (the check allows "
+                   "0.2%)")
 def test_browser_sees_the_block_move_the_goal_centred_and_labels_apart(rec: Recording, tmp_path) -> None:
     """Live viewer, in chromium: stepping the timeline changes the pixels around the
     block (where the browser's camera projects it) and almost nowhere else; the goal
@@ -451,8 +454,11 @@ def test_browser_sees_the_block_move_the_goal_centred_and_labels_apart(rec: Reco
 
 
 @pytest.mark.browser
-@pytest.mark.xfail(strict=False, reason="known failure, issue 21 item 6 open: on a clean clone the exported page's "
-                   "block region changes in 80 pixels between two steps (expected > 150); the cause is not found yet")
+# Expected to fail (not strict): on a clean clone, one step of the exported page's timeline changes 80 pixels of
+# the block's screen region, where the check asks for more than 150 (the live viewer passes it), so the check that
+# the export moves the block where the camera projects it fails; why the export changes fewer pixels is not known.
+@pytest.mark.xfail(strict=False, reason="one step of the exported page changes 80 pixels of the block's region "
+                   "(the check asks for more than 150)")
 def test_browser_exported_html_shows_what_the_live_viewer_shows(rec: Recording, tmp_path) -> None:
     """The exported page, in chromium: the same first view and colours as the live viewer
     at the same step, and its timeline moves the block where the camera projects it."""
