@@ -9,8 +9,6 @@ that every check cell passes and every notebook runs end to end.
 from __future__ import annotations
 
 import functools
-from collections.abc import Sequence
-from dataclasses import fields
 from typing import Any
 
 import numpy as np
@@ -118,31 +116,43 @@ def k_sweep_predictions() -> dict[str, float]:
     return {"k=0": 0.3, "k=1": 0.8, "k=4": 0.9, "k=16": 0.85}
 
 
-@functools.cache
-def _fetch_reward() -> RewardFn:
-    env = make_env("FetchReach-v4")
-    reward_fn = reward_function(env)
-    env.close()
-    return reward_fn
+class _FetchReachReward:
+    """FetchReach-v4's compute_reward(ag, g, info), batched, from an env made on the first call.
+
+    Notebook 6 defines ``reward_fn`` the same way, so ``strategy_sampler`` below runs there as
+    ``course.show_solution`` prints it."""
+
+    @functools.cached_property
+    def _compute(self) -> RewardFn:
+        env = make_env("FetchReach-v4")
+        compute = reward_function(env)
+        env.close()
+        return compute
+
+    def __call__(self, achieved_goal: np.ndarray, desired_goal: np.ndarray, info: Any) -> np.ndarray:
+        return self._compute(achieved_goal, desired_goal, info)
+
+
+reward_fn = _FetchReachReward()
 
 
 def strategy_sampler(buffer: EpisodeBuffer, batch_size: int, rng: np.random.Generator) -> HERBatch:
     # one design: half of the samples relabelled like `future`, half like `final` (k = 4 each)
-    future = sample_her_batch(buffer, batch_size, "future", 4, _fetch_reward(), rng)
-    final = sample_her_batch(buffer, batch_size, "final", 4, _fetch_reward(), rng)
+    future = sample_her_batch(buffer, batch_size, "future", 4, reward_fn, rng)
+    final = sample_her_batch(buffer, batch_size, "final", 4, reward_fn, rng)
     take_final = rng.random(batch_size) < 0.5
 
-    def mix(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    def mix(a: np.ndarray, b: np.ndarray) -> np.ndarray:  # b where take_final, else a, for (B,) and (B, dim)
         return np.where(take_final.reshape(-1, *[1] * (a.ndim - 1)), b, a)
 
-    return HERBatch(**{f.name: mix(getattr(future, f.name), getattr(final, f.name)) for f in fields(HERBatch)})
+    return HERBatch(**{name: mix(value, getattr(final, name)) for name, value in vars(future).items()})
 
 
 def strategy_predictions() -> dict[str, float]:
     return {"future": 0.9, "mine": 0.85}
 
 
-def summary(values: Sequence[float]) -> tuple[float, float, float]:
+def summary(values: list[float]) -> tuple[float, float, float]:
     low, high = stats.bootstrap_ci(values)
     return stats.iqm(values), low, high
 
