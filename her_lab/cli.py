@@ -99,7 +99,9 @@ def build_parser() -> argparse.ArgumentParser:
     rec.add_argument("--out", type=Path, required=True, help="the .npz file to write")
 
     view = sub.add_parser("view", help="replay episodes in the browser (viser 3D view)")
-    view.add_argument("source", help="a checkpoint (episodes are recorded first) or a recording .npz")
+    view.add_argument("source", nargs="+", metavar="SOURCE",
+                      help="a checkpoint (episodes are recorded first) or a recording .npz; two checkpoints "
+                           "A.pt B.pt: both agents on the same episodes, side by side")
     view.add_argument("--episodes", type=_positive, default=5, help="episodes to record from a checkpoint")
     view.add_argument("--seed", type=int, default=0)
     view.add_argument("--port", type=_port, default=8080, help="the next free port is taken if busy")
@@ -320,8 +322,47 @@ def cmd_record(args: argparse.Namespace) -> int:
     return 0
 
 
+def _comparison(sources: list[str], episodes: int, seed: int):
+    """Recordings of two checkpoints on the same episodes, agent A, and the two labels."""
+    from her_lab.agents import load_goal_agent
+    from her_lab.envs import is_goal_env_id
+    from her_lab.record import record_pair
+    from her_lab.runs import load_checkpoint
+
+    paths = [Path(s) for s in sources]
+    for path in paths:
+        if path.suffix == ".npz":
+            raise UsageError(f"{path} is a recording; `her-lab view A.pt B.pt` compares two checkpoints, "
+                             "recording both on the same episodes (give the .pt files)")
+    ckpts = [load_checkpoint(path) for path in paths]
+    envs = [c["env_id"] for c in ckpts]
+    if envs[0] != envs[1]:
+        raise UsageError(f"{paths[0]} is a {envs[0]} agent and {paths[1]} a {envs[1]} agent; "
+                         "compare two agents of the same env")
+    if not is_goal_env_id(envs[0]):
+        raise UsageError(f"{paths[0]} is a {envs[0]} agent; the viewer replays Fetch (goal env) agents only")
+    agents = [load_goal_agent(c) for c in ckpts]
+    a, b = record_pair(agents[0], agents[1], envs[0], episodes, seed)
+    a.source, b.source = (f"checkpoint:{path}" for path in paths)
+    return a, b, agents[0], _short_names(paths)
+
+
+def _short_names(paths: list[Path]) -> tuple[str, str]:
+    """The file names, or as many trailing folders as tell two paths apart (run1/checkpoint.pt)."""
+    a, b = paths[0].resolve().parts, paths[1].resolve().parts
+    n = 1
+    while n < min(len(a), len(b)) and a[-n:] == b[-n:] and a != b:
+        n += 1
+    return "/".join(a[-n:]), "/".join(b[-n:])
+
+
 def cmd_view(args: argparse.Namespace) -> int:
-    rec, agent = _recording_and_agent(args.source, args.episodes, args.seed)
+    if len(args.source) > 2:
+        raise UsageError(f"{len(args.source)} sources: give one (a checkpoint or a recording) or two checkpoints to compare")
+    if len(args.source) == 2:
+        return _view_two(args)
+    source = args.source[0]
+    rec, agent = _recording_and_agent(source, args.episodes, args.seed)
     from her_lab.viewer import ReplayViewer, export_html, export_video
 
     if args.export_html or args.export_video:
@@ -335,11 +376,25 @@ def cmd_view(args: argparse.Namespace) -> int:
             print(f"wrote {export_video(rec, args.export_video, episode=args.episode)}")
         return 0
     viewer = ReplayViewer(rec, agent=agent, port=args.port, host=args.host).start()
-    if Path(args.source).suffix == ".npz":
-        viewer.watch(args.source)  # re-record to the same file and the browser follows
+    if Path(source).suffix == ".npz":
+        viewer.watch(source)  # re-record to the same file and the browser follows
     # (start() has printed the URL)
     episodes = f"{rec.n_episodes} episode{'s' if rec.n_episodes != 1 else ''}"
     print(f"her_lab viewer: {episodes} of {rec.env_id}; Ctrl+C to stop", flush=True)
+    viewer.serve_forever()
+    return 0
+
+
+def _view_two(args: argparse.Namespace) -> int:
+    """`her-lab view A.pt B.pt`: both agents on the same episodes, side by side."""
+    if args.export_html or args.export_video:
+        raise UsageError("--export-html/--export-video show one agent; give one source")
+    a, b, agent, labels = _comparison(args.source, args.episodes, args.seed)
+    from her_lab.viewer import ReplayViewer
+
+    viewer = ReplayViewer.compare(a, b, labels=labels, agent=agent, port=args.port, host=args.host).start()
+    print(f"her_lab viewer: A = {labels[0]}, B = {labels[1]}, {a.n_episodes} episodes of {a.env_id} "
+          "from the same starts and goals; Ctrl+C to stop", flush=True)
     viewer.serve_forever()
     return 0
 

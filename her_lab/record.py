@@ -3,9 +3,10 @@ episodes with a policy, and restoring a recorded MuJoCo state into an env.
 
 A recording holds E episodes of T steps. Per-state arrays have T+1 entries
 (s_0..s_T), per-transition arrays T (a_0..a_{T-1}). It is saved as ONE ``.npz``
-file with a JSON ``meta`` entry (format, version, env id, source, seed). What the
-viewer computes from a recording (hindsight markers, goal grid, what-if rollouts)
-lives in her_lab.viewer.analysis.
+file with a JSON ``meta`` entry (format, version, env id, source, seed).
+``record_pair`` records two policies on the same episodes (start states and goals), for
+the viewer's side-by-side comparison. What the viewer computes from a recording
+(hindsight markers, goal grid, what-if rollouts) lives in her_lab.viewer.analysis.
 """
 
 from __future__ import annotations
@@ -317,6 +318,49 @@ def record_episodes(policy: "str | Path | GoalAgentLike" = "random", env_id: str
 
 def _is_fixed(policy: object) -> bool:
     return isinstance(policy, str) and policy in ("random", "zero")
+
+
+# ---------------------------------------------------------------------- two agents
+def record_pair(policy_a: "str | Path | GoalAgentLike", policy_b: "str | Path | GoalAgentLike",
+                env_id: str | None = None, episodes: int = 3, seed: int = 0) -> tuple[Recording, Recording]:
+    """Record two policies on the same episodes: both reset with seeds seed+e, so episode
+    e starts from the same state with the same goal for A and B. ``env_id`` as in
+    ``record_episodes`` (a checkpoint's own when None). Returns (A, B), checked with
+    ``check_same_episodes``."""
+    env_a, env_b = _policy_env_id(policy_a), _policy_env_id(policy_b)
+    if env_a is not None and env_b is not None and env_a != env_b:
+        raise RecordingError(f"agent A is a {env_a} agent and agent B a {env_b} agent: "
+                             "compare two agents of the same env")
+    env_id = env_id or env_a or env_b
+    a = record_episodes(policy_a, env_id, episodes, seed)
+    b = record_episodes(policy_b, env_id or a.env_id, episodes, seed)
+    check_same_episodes(a, b)
+    return a, b
+
+
+def check_same_episodes(a: Recording, b: Recording, atol: float = 1e-6) -> None:
+    """Raise RecordingError unless A and B are of the same env and their episodes start
+    from the same states (qpos at step 0) with the same desired goals."""
+    if a.env_id != b.env_id:
+        raise RecordingError(f"recording A is of {a.env_id} and B of {b.env_id}: compare two agents of the same env")
+    if (a.n_episodes, a.horizon) != (b.n_episodes, b.horizon):
+        raise RecordingError(f"recording A has {a.n_episodes} episodes of {a.horizon} steps, B {b.n_episodes} of "
+                             f"{b.horizon}: record both with the same number of episodes (record_pair)")
+    for e in range(a.n_episodes):
+        same_start = np.allclose(a.qpos[e, 0], b.qpos[e, 0], atol=atol)
+        if not (same_start and np.allclose(a.desired_goal[e], b.desired_goal[e], atol=atol)):
+            what = "start state" if not same_start else "desired goal"
+            raise RecordingError(f"episode {e} of A and B has a different {what} (A seed {a.seed}, B seed {b.seed}): "
+                                 "record both with the same seed (record_pair does)")
+
+
+def _policy_env_id(policy: object) -> str | None:
+    """The env a checkpoint path was trained on; None for anything else."""
+    if _is_fixed(policy) or not isinstance(policy, (str, Path)):
+        return None
+    from her_lab.runs import load_checkpoint
+
+    return str(load_checkpoint(Path(policy))["env_id"])
 
 
 # ---------------------------------------------------------------------- restoring

@@ -178,3 +178,68 @@ def test_strategy_and_noise_parse_to_their_enums():
         _apply_overrides(ddpg_preset("fast"), ["noise=pink"])
     args = build_parser().parse_args(["train", "FetchPush-v4", "--strategy", "episode"])
     assert args.strategy is GoalStrategy.EPISODE
+
+
+# ------------------------------------------------------------------------------ view A.pt B.pt
+SHIPPED = REPO / "assets" / "checkpoints"
+
+
+def test_view_parses_one_or_two_sources():
+    from her_lab.cli import build_parser
+
+    assert build_parser().parse_args(["view", "a.pt"]).source == ["a.pt"]
+    args = build_parser().parse_args(["view", "a.pt", "runs/b/checkpoint.pt", "--episodes", "2", "--seed", "4"])
+    assert (args.source, args.episodes, args.seed) == (["a.pt", "runs/b/checkpoint.pt"], 2, 4)
+
+
+def test_view_two_sources_errors(tmp_path, capsys):
+    junk = tmp_path / "junk.pt"
+    junk.write_bytes(b"not a checkpoint at all")
+    pnp, push = str(SHIPPED / "FetchPickAndPlace-v4.pt"), str(SHIPPED / "FetchPush-v4.pt")
+    cases = [
+        ([pnp, push], "FetchPickAndPlace-v4.pt is a FetchPickAndPlace-v4 agent and"),
+        ([pnp, push], "a FetchPush-v4 agent; compare two agents of the same env"),
+        ([pnp, str(junk)], "corrupt or truncated"),
+        ([pnp, "no/such/b.pt"], "does not exist"),
+        ([pnp, "rec.npz"], "rec.npz is a recording; `her-lab view A.pt B.pt` compares two checkpoints"),
+        ([pnp, pnp, pnp], "3 sources: give one"),
+        ([pnp, pnp, "--export-html", str(tmp_path / "x.html")], "show one agent; give one source"),
+        ([str(SHIPPED / "pendulum-ddpg.pt")] * 2, "the viewer replays Fetch (goal env) agents only"),
+    ]
+    for sources, message in cases:
+        assert main(["view", *sources]) == 2, sources
+        assert message in capsys.readouterr().err
+    assert not (tmp_path / "x.html").exists()
+
+
+def test_short_names_tell_two_checkpoints_apart():
+    from her_lab.cli import _short_names
+
+    assert _short_names([Path("a/x.pt"), Path("b/y.pt")]) == ("x.pt", "y.pt")
+    assert _short_names([Path("runs/r1/checkpoint.pt"), Path("runs/r2/checkpoint.pt")]) == \
+        ("r1/checkpoint.pt", "r2/checkpoint.pt")
+    assert _short_names([Path("a/x.pt"), Path("a/x.pt")]) == ("x.pt", "x.pt")
+
+
+def test_view_two_checkpoints_records_both_on_the_same_episodes(tmp_path, monkeypatch, capsys):
+    """Two copies of one agent: the same episodes, step for step; served, then stopped."""
+    import shutil
+
+    from her_lab.viewer import ReplayViewer
+
+    for run in ("run1", "run2"):
+        (tmp_path / run).mkdir()
+        shutil.copy(SHIPPED / "FetchPickAndPlace-v4.pt", tmp_path / run / "checkpoint.pt")
+    served = []
+    monkeypatch.setattr(ReplayViewer, "serve_forever", lambda self: (served.append(self), self.close()))
+    code = main(["view", str(tmp_path / "run1" / "checkpoint.pt"), str(tmp_path / "run2" / "checkpoint.pt"),
+                 "--episodes", "1", "--seed", "3", "--port", "18731", "--host", "127.0.0.1"])
+    assert code == 0, capsys.readouterr().err
+    (v,) = served
+    assert v.labels == ("run1/checkpoint.pt", "run2/checkpoint.pt")
+    a, b = v.recording, v.recording_b
+    assert a.seed == b.seed == 3 and a.n_episodes == 1 and a.source.endswith("run1/checkpoint.pt")
+    np.testing.assert_array_equal(a.desired_goal, b.desired_goal)
+    np.testing.assert_allclose(a.q_values, b.q_values, atol=1e-5)
+    assert not np.isnan(a.q_values).any()
+    assert "A = run1/checkpoint.pt, B = run2/checkpoint.pt" in capsys.readouterr().out

@@ -6,6 +6,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -229,3 +230,34 @@ def test_record_from_a_checkpoint_path(tmp_path) -> None:
     assert np.isfinite(rec.q_values).all() and rec.q_values.shape == (1, 50)
     with pytest.raises(ValueError, match="trained on FetchReach-v4"):
         record_episodes(tmp_path, "FetchPush-v4", episodes=1)
+
+
+# ------------------------------------------------------------------------------ two agents
+def test_record_pair_gives_both_agents_the_same_starts_and_goals() -> None:
+    from her_lab.record import record_pair
+
+    a, b = record_pair("random", "zero", ENV_ID, episodes=2, seed=5)
+    assert (a.env_id, b.env_id, a.seed, b.seed) == (ENV_ID, ENV_ID, 5, 5)
+    np.testing.assert_array_equal(a.qpos[:, 0], b.qpos[:, 0])
+    np.testing.assert_array_equal(a.desired_goal, b.desired_goal)
+    assert not np.allclose(a.desired_goal[0, 0], a.desired_goal[1, 0]), "each episode has its own goal"
+    assert (b.actions == 0).all() and not (a.actions == 0).all()
+    assert not np.allclose(a.grip_pos[:, -1], b.grip_pos[:, -1]), "different policies, different episodes"
+
+
+def test_mismatched_recordings_are_refused(rec: Recording) -> None:
+    from her_lab.record import check_same_episodes, record_pair
+
+    other_seed = record_episodes("zero", ENV_ID, episodes=2, seed=1)
+    with pytest.raises(RecordingError, match="episode 0 of A and B has a different start state.*same seed"):
+        check_same_episodes(rec, other_seed)
+    moved_goal = dataclasses.replace(rec, desired_goal=rec.desired_goal + 0.01)
+    with pytest.raises(RecordingError, match="different desired goal"):
+        check_same_episodes(rec, moved_goal)
+    with pytest.raises(RecordingError, match="A has 2 episodes of 50 steps, B 1 of 50"):
+        check_same_episodes(rec, record_episodes("zero", ENV_ID, episodes=1, seed=0))
+    with pytest.raises(RecordingError, match="A is of FetchPush-v4 and B of FetchReach-v4"):
+        check_same_episodes(rec, record_episodes("zero", "FetchReach-v4", episodes=2, seed=0))
+    shipped = Path(__file__).resolve().parents[1] / "assets" / "checkpoints"
+    with pytest.raises(RecordingError, match="A is a FetchPickAndPlace-v4 agent and agent B a FetchPush-v4 agent"):
+        record_pair(shipped / "FetchPickAndPlace-v4.pt", shipped / "FetchPush-v4.pt", episodes=1)

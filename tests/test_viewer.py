@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from her_lab.her import candidate_goals
-from her_lab.record import Recording, record_episodes
+from her_lab.record import Recording, RecordingError, record_episodes
 from her_lab.viewer import ReplayViewer, export_html, export_video, render_frames
 from her_lab.viewer.analysis import HindsightMarkers
 from her_lab.viewer.browser import CHROMIUM, CHROMIUM_ARGS
@@ -46,11 +46,12 @@ class ZeroAgent:
         return -np.linalg.norm(obs[:, 3:6] - goal, axis=1)
 
 
-def body_position(viewer: ReplayViewer, body: str) -> np.ndarray:
-    """Where mjviser's batched handle draws ``body`` (server-side state)."""
-    model = viewer.scene.env.unwrapped.model
+def body_position(viewer: ReplayViewer, body: str, scene=None) -> np.ndarray:
+    """Where mjviser's batched handle draws ``body`` (server-side state), in its scene's frame."""
+    scene = scene or viewer.scene
+    model = scene.env.unwrapped.model
     body_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, body)
-    for group in viewer.scene.mj._mesh_groups:
+    for group in scene.mj._mesh_groups:
         hits = np.flatnonzero(group.body_ids == body_id)
         if hits.size:
             return np.asarray(group.handle.batched_positions)[hits[0]]
@@ -325,6 +326,103 @@ def test_export_video(rec: Recording, tmp_path) -> None:
             export_video(rec, tmp_path / "replay.mp4", size=96)
     else:
         assert export_video(rec, tmp_path / "replay.mp4", size=96).stat().st_size > 0
+
+
+# ------------------------------------------------------------------------------ two agents
+class PushAgent(ZeroAgent):
+    """Moves the gripper along +x; Q = -2 |object - g| (another curve than ZeroAgent's)."""
+
+    def act(self, obs: np.ndarray, goal: np.ndarray) -> np.ndarray:
+        return np.tile(np.array([1.0, 0.0, 0.0, 0.0], np.float32), (len(obs), 1))
+
+    def q_value(self, obs: np.ndarray, goal: np.ndarray, act: np.ndarray | None = None) -> np.ndarray:
+        return 2.0 * super().q_value(obs, goal, act)
+
+
+@pytest.fixture(scope="module")
+def pair() -> tuple[Recording, Recording]:
+    from her_lab.record import record_pair
+
+    return record_pair(ZeroAgent(), PushAgent(), "FetchPush-v4", episodes=2, seed=0)
+
+
+@pytest.fixture(scope="module")
+def compare_viewer(pair):
+    v = ReplayViewer.compare(*pair, labels=("zero.pt", "push.pt"), port=0, camera=False).start()
+    yield v
+    v.close()
+
+
+def test_comparison_plot_has_both_agents_curves(pair) -> None:
+    from her_lab.viewer.plot import AGENT_COLORS, ComparisonPlot, Curves
+
+    a, b = pair
+    plot = ComparisonPlot([Curves.of(a, 1, "A: zero"), Curves.of(b, 1, "B: push")], a.distance_threshold)
+    assert set(plot.drawn) == {("Q", "A: zero"), ("Q", "B: push"), ("distance", "A: zero"), ("distance", "B: push")}
+    np.testing.assert_allclose(plot.drawn["Q", "A: zero"], a.q_values[1], rtol=1e-6)
+    np.testing.assert_allclose(plot.drawn["Q", "B: push"], b.q_values[1], rtol=1e-6)
+    np.testing.assert_allclose(plot.drawn["distance", "B: push"], b.distance_to_goal(1))
+    assert not np.allclose(a.q_values[1], b.q_values[1])
+    from matplotlib.colors import to_rgb
+
+    for color in AGENT_COLORS:  # both curves are on the pixels
+        rgb = np.array(to_rgb(color)) * 255
+        assert (np.abs(plot.image.astype(float) - rgb).max(axis=-1) < 30).sum() > 50, color
+    frame = plot.frame(20)
+    assert (frame[:, plot.cursor_x[20]] == CURSOR_RGB).all() and plot.cursor_x[0] < plot.cursor_x[20] < plot.cursor_x[50]
+
+
+def test_compare_viewer_replays_both_agents_side_by_side(compare_viewer: ReplayViewer, pair) -> None:
+    from her_lab.viewer.compare import B_OFFSET, B_ROOT
+    from her_lab.viewer.plot import ComparisonPlot
+
+    a, b = pair
+    v = compare_viewer
+    v.set_episode(1)
+    v.set_step(30)
+    np.testing.assert_allclose(body_position(v, "object0"), a.achieved_goal[1, 30], atol=1e-5)
+    np.testing.assert_allclose(body_position(v, "object0", v.scene_b), b.achieved_goal[1, 30], atol=1e-5)
+    np.testing.assert_allclose(body_position(v, "robot0:r_gripper_finger_link", v.scene_b),
+                               b.grip_pos[1, 30], atol=0.03)
+    np.testing.assert_allclose(v.scene_b.goal.position, b.desired_goal[1, 30])
+    # Two scenes of one model, no node names shared: B's all lie under its root, placed beside A.
+    names_a = {g.handle.name for g in v.scene.mj._mesh_groups}
+    names_b = {g.handle.name for g in v.scene_b.mj._mesh_groups}
+    assert len(names_a) == len(names_b) > 10 and not names_a & names_b
+    assert all(n.startswith(B_ROOT + "/") for n in names_b) and not any(n.startswith(B_ROOT) for n in names_a)
+    # Titled in 3D and in the panel, with each agent's success on the episode.
+    assert (v.scene.title.text, v.scene_b.title.text) == ("A: zero.pt", "B: push.pt")
+    agents = v._gui["agents"].content
+    assert "| **A** | zero.pt |" in agents and "| **B** | push.pt |" in agents
+    for rec, side in ((a, "A"), (b, "B")):
+        outcome = "success" if rec.final_success[1] else "failure"
+        assert f"| **{side}** | {'zero.pt' if side == 'A' else 'push.pt'} | {outcome} |" in agents
+    assert v.episode_labels[1].startswith("1: A ") and " · B " in v.episode_labels[1]
+    assert f"|ag-g| = {b.distance_to_goal(1)[30]:.3f}" in v._gui["info"].content
+    assert isinstance(v.plot(1), ComparisonPlot) and {label for _, label in v.plot(1).drawn} == {"A: zero.pt", "B: push.pt"}
+    # The first view holds both tasks; B stands to the right of A.
+    from her_lab.viewer.layout import task_points
+
+    px_a, _ = v.scene.view.project(task_points(a), 1000, 700)
+    px_b, _ = v.scene.view.project(task_points(b) + B_OFFSET, 1000, 700)
+    for px in (px_a, px_b):
+        assert ((px > 0) & (px < [1000, 700])).all()
+    assert px_b[:, 0].min() > px_a[:, 0].max()
+    with pytest.raises(RecordingError, match="keeps its two recordings"):
+        v.reload_recording(a)
+
+
+def test_compare_needs_the_same_episodes(rec: Recording, pair) -> None:
+    with pytest.raises(RecordingError, match="different start state"):
+        ReplayViewer.compare(pair[0], record_episodes("zero", "FetchPush-v4", episodes=2, seed=9))
+    with pytest.raises(RecordingError, match="FetchPush-v4 and B of FetchReach-v4"):
+        ReplayViewer.compare(rec, record_episodes("zero", "FetchReach-v4", episodes=2, seed=0))
+
+
+def test_export_html_of_a_comparison(pair, tmp_path) -> None:
+    path = export_html(pair[0], tmp_path / "compare.html", episode=1, compare=pair[1], labels=("zero.pt", "push.pt"))
+    text = path.read_text()
+    assert "__VISER_EMBED_DATA__" in text and path.stat().st_size < 3_000_000
 
 
 # ------------------------------------------------------------------------------ browser

@@ -4,8 +4,10 @@ Panel: episode selector, play/pause, speed, step slider, the camera views (task 
 whole robot), the MuJoCo camera image and an episode plot (Q, distance, reward,
 cursor at the step); HER tab: hindsight goals per strategy (k selectable, one
 strategy labelled, all listed with source step and reward), Q landscape and the
-what-if goal. The viewer holds no RL
-logic: hindsight markers come from viewer.analysis, Q and rollouts from callbacks.
+what-if goal. ``ReplayViewer.compare(a, b)`` replays two agents' recordings of the same
+episodes side by side (viewer.compare), their Q and distance curves on one plot. The
+viewer holds no RL logic: hindsight markers come from viewer.analysis, Q and rollouts
+from callbacks.
 """
 
 from __future__ import annotations
@@ -19,7 +21,8 @@ from typing import Any
 import numpy as np
 
 from her_lab.her import RELABELLING_STRATEGIES, GoalStrategy
-from her_lab.record import GoalAgentLike, Recording, RecordingError, restore_state
+from her_lab.record import GoalAgentLike, Recording, RecordingError, check_same_episodes, restore_state
+from her_lab.viewer import compare as pair
 from her_lab.viewer.analysis import (
     AgentCallbacks,
     HindsightMarkers,
@@ -30,7 +33,7 @@ from her_lab.viewer.analysis import (
 )
 from her_lab.viewer.camera import OffscreenCamera
 from her_lab.viewer.gui import LABELS_OFF
-from her_lab.viewer.plot import EpisodePlot
+from her_lab.viewer.plot import ComparisonPlot, Curves, EpisodePlot
 
 STRATEGIES = RELABELLING_STRATEGIES
 CAMERA_MIN_INTERVAL = 0.15  # seconds between camera frames: keeps playback cheap
@@ -39,12 +42,20 @@ CAMERA_MIN_INTERVAL = 0.15  # seconds between camera frames: keeps playback chea
 class ReplayViewer:
     """Serve ``recording`` at http://host:port (the next free port if it is busy; 0 =
     any free port). ``agent`` (or ``callbacks``) enables the Q landscape and what-if
-    goal. ``camera=False`` or a missing GL backend runs without camera images."""
+    goal. ``camera=False`` or a missing GL backend runs without camera images.
+    ``compare``: a second agent's recording of the same episodes, replayed beside
+    ``recording`` (see ``ReplayViewer.compare``); the HER tab and camera show agent A."""
 
     def __init__(self, recording: Recording, agent: GoalAgentLike | None = None, port: int = 8080,
                  host: str = "127.0.0.1", callbacks: AgentCallbacks | None = None, camera: bool = True,
-                 camera_size: int = 480):
+                 camera_size: int = 480, compare: Recording | None = None, labels: tuple[str, str] | None = None):
         recording.check()
+        if compare is not None:
+            compare.check()
+            check_same_episodes(recording, compare)
+        self.recording_b = compare
+        self.labels = labels or (pair.source_name(recording), pair.source_name(compare) if compare else "")
+        self.scene_b: Any = None
         self.recording, self.host, self.requested_port = recording, host, port
         self._agent = agent if callbacks is None else None
         self.callbacks = callbacks or (agent_callbacks(agent, recording) if agent is not None else AgentCallbacks())
@@ -69,6 +80,15 @@ class ReplayViewer:
         self._source: dict[str, Any] | None = None  # the watched recording file, see watch()
         self.reload_status = ""
 
+    @classmethod
+    def compare(cls, a: Recording, b: Recording, labels: tuple[str, str] | None = None,
+                       **kwargs: Any) -> "ReplayViewer":
+        """A viewer of two agents on the same episodes (``record_pair``): A's scene and
+        B's side by side, each titled with its label (default: the checkpoint file
+        names), both agents' Q and distance curves on one plot. ``kwargs`` as for
+        ReplayViewer (``agent`` is agent A's, for the HER tab)."""
+        return cls(a, compare=b, labels=labels, **kwargs)
+
     # ------------------------------------------------------------------ lifecycle
     @property
     def port(self) -> int:
@@ -89,7 +109,12 @@ class ReplayViewer:
         self.server = viser.ViserServer(host=self.host, port=self.requested_port, verbose=False)
         if self.requested_port not in (0, self.port):
             print(f"her_lab viewer: port {self.requested_port} is busy, using {self.port} instead")
-        self.scene = ReplayScene(self.server, self.recording)
+        if self.recording_b is None:
+            self.scene = ReplayScene(self.server, self.recording)
+        else:
+            view = pair.comparison_view(self.recording, self.recording_b)
+            self.scene = ReplayScene(self.server, self.recording, view=view, title=f"A: {self.labels[0]}")
+            self.scene_b = pair.add_scene_b(self.server, self.recording_b, view, f"B: {self.labels[1]}")
         self.timings["scene_build_s"] = self.scene.build_seconds
         self._reward_fn = self.scene.env.unwrapped.compute_reward
         self._init_camera()
@@ -114,6 +139,8 @@ class ReplayViewer:
         if self.server is not None:
             self.server.stop()
             self.scene.close()
+            if self.scene_b is not None:
+                self.scene_b.close()
             self.server = None
 
     def serve_forever(self) -> None:
@@ -145,6 +172,8 @@ class ReplayViewer:
             t0 = time.perf_counter()
             self.step = int(np.clip(step, 0, self.recording.horizon))
             self.scene.show(self.episode, self.step)
+            if self.scene_b is not None:
+                self.scene_b.show(self.episode, self.step)
             self._update_markers()
             self._update_q_landscape()
             self._update_panel()
@@ -203,7 +232,7 @@ class ReplayViewer:
         from her_lab.viewer.scene import apply_view, move_client
 
         self._require_started()
-        poses = {"task": self.scene.view, "robot": robot_view()}
+        poses = {"task": self.scene.view, "robot": robot_view(None if self.recording_b is None else pair.B_OFFSET)}
         if view not in poses:
             raise ValueError(f"unknown view {view!r}; choose from {sorted(poses)}")
         if client is None:
@@ -254,6 +283,8 @@ class ReplayViewer:
     def reload_recording(self, recording: Recording) -> None:
         """Show ``recording`` instead of the current one (same env id); every client follows."""
         recording.check()
+        if self.recording_b is not None:
+            raise RecordingError("a comparison view keeps its two recordings; start a new one for others")
         if recording.env_id != self.recording.env_id:
             raise RecordingError(f"the new recording is of {recording.env_id}, the viewer shows "
                                  f"{self.recording.env_id}: start another `her-lab view` for it")
@@ -309,17 +340,26 @@ class ReplayViewer:
         rec, e, s = self.recording, self.episode, self.step
         t = min(s, rec.horizon - 1)
         self._gui["step"].value = s
-        self._gui["info"].content = (
-            f"step **{s}/{rec.horizon}** · r_{t} = {rec.rewards[e, t]:+.0f} · Q = {rec.q_values[e, t]:.2f} · "
-            f"|ag-g| = {rec.distance_to_goal(e)[s]:.3f} · success {bool(rec.success[e, t])}")
+        if self.recording_b is None:
+            self._gui["info"].content = (
+                f"step **{s}/{rec.horizon}** · r_{t} = {rec.rewards[e, t]:+.0f} · Q = {rec.q_values[e, t]:.2f} · "
+                f"|ag-g| = {rec.distance_to_goal(e)[s]:.3f} · success {bool(rec.success[e, t])}")
+        else:
+            self._gui["agents"].content = pair.agents_text(rec, self.recording_b, self.labels, e)
+            self._gui["info"].content = pair.step_text(rec, self.recording_b, e, s)
         self._gui["plot"].image = self.plot(e).frame(s)
 
-    def plot(self, e: int) -> EpisodePlot:
-        """The Q / distance / reward plot of episode ``e`` (made once, then kept)."""
+    def plot(self, e: int) -> EpisodePlot | ComparisonPlot:
+        """The plot of episode ``e`` (made once, then kept): Q / distance / reward, or in a
+        comparison both agents' Q and distance."""
         if e not in self._plots:
             rec = self.recording
-            self._plots[e] = EpisodePlot(rec.q_values[e], rec.distance_to_goal(e), rec.rewards[e],
-                                         rec.distance_threshold)
+            if self.recording_b is None:
+                self._plots[e] = EpisodePlot(rec.q_values[e], rec.distance_to_goal(e), rec.rewards[e],
+                                             rec.distance_threshold)
+            else:
+                curves = [Curves.of(rec, e, f"A: {self.labels[0]}"), Curves.of(self.recording_b, e, f"B: {self.labels[1]}")]
+                self._plots[e] = ComparisonPlot(curves, rec.distance_threshold)
         return self._plots[e]
 
     # ------------------------------------------------------------------ camera thread
@@ -412,7 +452,8 @@ class ReplayViewer:
     def _build_gui(self) -> None:
         from her_lab.viewer import gui
 
-        self.episode_labels = _episode_labels(self.recording)
+        self.episode_labels = (_episode_labels(self.recording) if self.recording_b is None
+                               else pair.episode_labels(self.recording, self.recording_b))
         self._gui = gui.build(self)
 
 

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from her_lab.her import GoalStrategy
-from her_lab.record import Recording, restore_state
+from her_lab.record import Recording, check_same_episodes, restore_state
 from her_lab.viewer.analysis import hindsight_markers
 from her_lab.viewer.camera import OffscreenCamera
 
@@ -16,24 +16,36 @@ HTML_BUDGET_BYTES = 3_000_000
 
 
 def export_html(recording: Recording, path: str | Path, episode: int = 0,
-                hindsight: tuple[str, ...] = (GoalStrategy.FUTURE.value,), k: int = 4) -> Path:
+                hindsight: tuple[str, ...] = (GoalStrategy.FUTURE.value,), k: int = 4,
+                compare: Recording | None = None, labels: tuple[str, str] | None = None) -> Path:
     """Write one HTML file that replays ``episode`` (robot, goal, trails and the
     ``hindsight`` strategies' goals, labelled as in the live viewer) with viser's
-    playback bar, from the live viewer's first view; no server needed."""
+    playback bar, from the live viewer's first view; no server needed. With
+    ``compare`` (a second agent's recording of the same episodes) B's scene stands
+    beside A's, as in ``ReplayViewer.compare``, each titled with its label."""
     import viser
 
+    from her_lab.viewer import compare as pair
     from her_lab.viewer.scene import ReplayScene, apply_view
 
     e = recording.episode(episode)
+    if compare is not None:
+        check_same_episodes(recording, compare)
+        labels = labels or (pair.source_name(recording), pair.source_name(compare))
     server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
-    scene = None
+    scenes: list[ReplayScene] = []
     try:
-        scene = ReplayScene(server, recording)
-        apply_view(server, scene.view)
-        html = _serialize(server, scene, recording, e, hindsight, k)
+        if compare is None:
+            scenes.append(ReplayScene(server, recording))
+        else:
+            view = pair.comparison_view(recording, compare)
+            scenes.append(ReplayScene(server, recording, view=view, title=f"A: {labels[0]}"))
+            scenes.append(pair.add_scene_b(server, compare, view, f"B: {labels[1]}"))
+        apply_view(server, scenes[0].view)
+        html = _serialize(server, scenes, recording, e, hindsight, k)
     finally:
         server.stop()
-        if scene is not None:
+        for scene in scenes:
             scene.close()
     path = Path(path)
     path.write_text(html, encoding="utf-8")
@@ -42,11 +54,13 @@ def export_html(recording: Recording, path: str | Path, episode: int = 0,
     return path
 
 
-def _serialize(server, scene, rec: Recording, e: int, hindsight: tuple[str, ...], k: int) -> str:
+def _serialize(server, scenes, rec: Recording, e: int, hindsight: tuple[str, ...], k: int) -> str:
+    scene = scenes[0]  # (the hindsight goals are agent A's)
     reward_fn = scene.env.unwrapped.compute_reward
 
     def show(step: int) -> None:
-        scene.show(e, step)
+        for each in scenes:
+            each.show(e, step)
         scene.set_markers([hindsight_markers(rec, e, step, s, k, np.random.default_rng([e, step, i]), reward_fn)
                            for i, s in enumerate(hindsight)], label_strategy=_label_strategy(hindsight))
 

@@ -23,7 +23,7 @@ def build(v: "ReplayViewer") -> dict[str, Any]:
     tabs = gui.add_tab_group()
     with tabs.add_tab("Replay", icon=viser.Icon.PLAYER_PLAY):
         _replay_controls(v, h)
-    with tabs.add_tab("HER", icon=viser.Icon.TARGET):
+    with tabs.add_tab("HER" if v.recording_b is None else "HER (A)", icon=viser.Icon.TARGET):
         _hindsight_controls(v, h)
         _q_controls(v, h)
         _what_if_controls(v, h)
@@ -35,7 +35,9 @@ def build(v: "ReplayViewer") -> dict[str, Any]:
 
 
 def _replay_controls(v: "ReplayViewer", h: dict[str, Any]) -> None:
-    gui, rec = v.server.gui, v.recording
+    gui, rec, pair = v.server.gui, v.recording, v.recording_b is not None
+    if pair:  # a comparison: which agent is which, and how each did
+        h["agents"] = gui.add_markdown("")
     h["episode"] = gui.add_dropdown("Episode", options=v.episode_labels, initial_value=v.episode_labels[0])
     h["play"] = gui.add_button("Play", icon=viser.Icon.PLAYER_PLAY)
     h["speed"] = gui.add_dropdown("Speed", options=list(SPEEDS), initial_value="1x")
@@ -45,10 +47,12 @@ def _replay_controls(v: "ReplayViewer", h: dict[str, Any]) -> None:
     h["info"] = gui.add_markdown("")
     if v.camera_available:
         h["camera"] = gui.add_image(np.zeros((v.camera_size, v.camera_size, 3), np.uint8),
-                                    label="MuJoCo camera", format="jpeg", jpeg_quality=80)
+                                    label="MuJoCo camera (A)" if pair else "MuJoCo camera", format="jpeg",
+                                    jpeg_quality=80)
     else:
         h["camera_text"] = gui.add_markdown(f"*{v.camera_status}*")
-    h["plot"] = gui.add_image(v.plot(0).frame(0), label="Q · distance to goal · reward", format="png")
+    plot_label = "Q · distance to goal: A solid, B dashed" if pair else "Q · distance to goal · reward"
+    h["plot"] = gui.add_image(v.plot(0).frame(0), label=plot_label, format="png")
 
     @h["episode"].on_update
     def _(_: Any) -> None:

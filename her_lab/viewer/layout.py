@@ -76,17 +76,26 @@ def task_view(recording: Recording, azimuth: float = 150.0, elevation: float = -
               margin: float = 0.12) -> CameraPose:
     """The first view: the task's points (``task_points``) and ``margin`` m around them
     fill the middle of the screen, seen from the table's far side and above."""
-    pts = task_points(recording)
+    return framing_view(task_points(recording), azimuth, elevation, margin)
+
+
+def framing_view(points: np.ndarray, azimuth: float = 150.0, elevation: float = -32.0,
+                 margin: float = 0.12) -> CameraPose:
+    """A camera at ``azimuth`` / ``elevation`` whose field of view holds the box around
+    ``points`` (N, 3) and ``margin`` m more."""
+    pts = np.asarray(points, dtype=np.float64)
     lo, hi = pts.min(0) - margin, pts.max(0) + margin
     radius = 0.5 * float(np.linalg.norm(hi - lo))
     distance = radius / np.sin(FOV / 2.0)  # the bounding sphere fits the vertical field of view
     return orbit((lo + hi) / 2.0, distance, azimuth, elevation)
 
 
-def robot_view() -> CameraPose:
-    """The whole robot and table: the Fetch envs' own render camera."""
-    return orbit(np.asarray(FETCH_CAMERA["lookat"]), FETCH_CAMERA["distance"], FETCH_CAMERA["azimuth"],
-                 FETCH_CAMERA["elevation"])
+def robot_view(beside: np.ndarray | None = None) -> CameraPose:
+    """The whole robot and table: the Fetch envs' own render camera. With ``beside`` (3,),
+    the offset of a second robot, it looks between the two from farther away."""
+    offset = np.zeros(3) if beside is None else np.asarray(beside, dtype=np.float64)
+    return orbit(np.asarray(FETCH_CAMERA["lookat"]) + offset / 2, FETCH_CAMERA["distance"] + 1.2 * np.linalg.norm(offset),
+                 FETCH_CAMERA["azimuth"], FETCH_CAMERA["elevation"])
 
 
 def label_size(text: str, scale: float = 1.0) -> tuple[float, float]:

@@ -1,8 +1,8 @@
 """The 3D scene of a replay, without GUI: the Fetch robot and table (mjviser, in the
 model's own colours), the desired goal with its success radius, the achieved goal,
 trails, hindsight markers with their labels, the Q landscape and what-if
-trajectories, and the camera views. Shared by the live viewer and export_html, so
-both show the same first view."""
+trajectories, the camera views and an optional title. Shared by the live viewer and
+export_html, so both show the same first view."""
 
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ import numpy as np
 from her_lab.her import GoalStrategy
 from her_lab.record import Recording, restore_state
 from her_lab.viewer.analysis import HindsightMarkers, WhatIf
-from her_lab.viewer.layout import CameraPose, disc_box, layout_labels, task_view
+from her_lab.viewer.layout import CameraPose, disc_box, layout_labels, task_points, task_view
 
 GRIP_RGB = np.array([40, 170, 255])
 OBJECT_RGB = np.array([255, 190, 30])
@@ -26,6 +26,7 @@ MISSED_RGB = np.array([220, 40, 40], dtype=np.uint8)
 LEADER_RGB = (90, 90, 90)
 DIM = 0.35  # brightness of the trail after the current step
 LABEL_SCALE = 1.0  # viser font_screen_scale of the hindsight labels: 12 px per em
+TITLE_SCALE = 1.5  # font_screen_scale of a scene's title (the agent's name in a comparison)
 MERGE_RADIUS = 0.015  # m: hindsight goals this close with the same reward share one label
 _MUJOCO_DEFAULT_RGBA = (0.5, 0.5, 0.5, 1.0)
 
@@ -64,6 +65,12 @@ def move_client(client: Any, pose: CameraPose) -> None:
         client.camera.position = pose.position
         client.camera.look_at = pose.look_at
         client.camera.up_direction = (0.0, 0.0, 1.0)
+
+
+def title_position(recording: Recording) -> np.ndarray:
+    """Where a scene's title goes, (3,): above the middle of the task (``task_points``)."""
+    pts = task_points(recording)
+    return np.array([*(pts.min(0) + pts.max(0))[:2] / 2, pts[:, 2].max() + 0.25])
 
 
 def label_groups(markers: HindsightMarkers, radius: float = MERGE_RADIUS) -> list[tuple[str, np.ndarray]]:
@@ -127,10 +134,13 @@ class ReplayScene:
     """mjviser scene of ``env`` (made from the recording's env id if None) plus overlays.
 
     ``show(episode, step)`` restores the recorded state and moves everything.
-    ``build_seconds`` is the time the mjviser scene took to build.
+    ``build_seconds`` is the time the mjviser scene took to build. ``view`` is the
+    first view (default: ``task_view`` of the recording); ``title`` a label in 3D above
+    the table (the comparison view names each agent with it).
     """
 
-    def __init__(self, server: Any, recording: Recording, env: Any = None):
+    def __init__(self, server: Any, recording: Recording, env: Any = None, view: CameraPose | None = None,
+                 title: str | None = None):
         from mjviser import ViserMujocoScene
 
         from her_lab.envs import make_env
@@ -147,12 +157,15 @@ class ReplayScene:
         self.mj.site_groups_visible[:] = [False] * len(self.mj.site_groups_visible)
         self.mj.show_convex_hull = False  # the setter re-syncs visibilities: hides the site spheres
         self.episode, self.step = 0, 0
-        self.view = task_view(recording)  # the first view; the labels are laid out for it
+        self.view = view or task_view(recording)  # the first view; the labels are laid out for it
         self._markers: dict[str, Any] = {}
         self._labels: list[Any] = []
         self.label_texts: list[str] = []
         self.label_layout = layout_labels(np.zeros((0, 3)), [], self.view)
         self._add_overlays()
+        self.title = None if title is None else server.scene.add_label(
+            "/overlays/title", title, position=title_position(recording), font_screen_scale=TITLE_SCALE,
+            anchor="bottom-center")
 
     # ------------------------------------------------------------------ building
     def _add_overlays(self) -> None:
