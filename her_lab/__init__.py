@@ -9,8 +9,9 @@ The public surface, by step of the pseudocode (report Figures 1.1 and 1.2):
 * training       ``DDPGConfig``, ``HERConfig``; the loops are ``her_lab.train_ddpg.train_ddpg``
                  and ``her_lab.train_her.train_her``
 * checkpoints    ``load_checkpoint``, ``evaluate_checkpoint``
-* debugging      ``record_episodes``, ``Recording``, ``restore_state``; the 3D viewer is
-                 ``her_lab.viewer.ReplayViewer`` (imported on demand: it probes the GL backend)
+* debugging      ``record_episodes``, ``record_pair``, ``Recording``, ``restore_state``; the 3D
+                 viewer is ``her_lab.viewer.ReplayViewer`` (imported on demand: it probes the GL
+                 backend), ``ReplayViewer.compare`` for two agents side by side
 """
 
 import os as _os
@@ -26,12 +27,13 @@ from her_lab.evaluate import evaluate_checkpoint  # noqa: E402
 from her_lab.her import GoalStrategy, candidate_goals, sample_her_batch  # noqa: E402
 from her_lab.noise import GaussianNoise, NoiseKind, OrnsteinUhlenbeckNoise  # noqa: E402
 from her_lab.normalizer import Normalizer  # noqa: E402
-from her_lab.record import Recording, record_episodes, restore_state  # noqa: E402
+from her_lab.record import Recording, record_episodes, record_pair, restore_state  # noqa: E402
 from her_lab.runs import load_checkpoint  # noqa: E402
 
 __all__ = [
     "__version__", "DDPG", "DDPGConfig", "EpisodeBuffer", "GaussianNoise", "GoalStrategy", "HERConfig", "NoiseKind",
     "Normalizer", "OrnsteinUhlenbeckNoise", "ReplayBuffer", "actor_loss", "candidate_goals", "critic_loss",
     "critic_targets", "ddpg_preset", "evaluate_checkpoint", "her_preset", "load_checkpoint", "make_env",
-    "make_vector_env", "sample_her_batch", "soft_update", "Recording", "record_episodes", "restore_state",
+    "make_vector_env", "sample_her_batch", "soft_update", "Recording", "record_episodes", "record_pair",
+    "restore_state",
 ]

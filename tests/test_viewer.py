@@ -672,3 +672,23 @@ def test_two_browsers_connect_leave_and_come_back_mid_playback(rec: Recording, c
             browser.close()
         assert v.playing is False and v.server is not None
     assert "playback stopped" not in capsys.readouterr().out
+
+
+@pytest.mark.browser
+def test_browser_shows_both_agents_in_the_panel(compare_viewer: ReplayViewer, pair) -> None:
+    """The comparison's panel reaches a browser: both names, each agent's numbers, the step."""
+    _need_chromium()
+    from her_lab.viewer.browser import chromium
+
+    v, (a, b) = compare_viewer, pair
+    v.set_episode(0)
+    v.set_step(5)
+    with chromium() as browser:
+        page = browser.new_page(viewport=SMALL)
+        page.goto(v.url)
+        page.wait_for_selector("text=push.pt", timeout=120_000)
+        assert page.get_by_text("zero.pt", exact=True).count() == 1
+        v.set_step(33)
+        page.wait_for_selector("text=33/50", timeout=60_000)
+        info = page.get_by_text("33/50").first.inner_text(timeout=60_000)
+        assert f"|ag-g| = {a.distance_to_goal(0)[33]:.3f}" in info and f"|ag-g| = {b.distance_to_goal(0)[33]:.3f}" in info

@@ -14,6 +14,10 @@ WebGL takes a minute or more per picture on a busy machine.
   strategies (k = 4), as notebook 2 exports it; the picture shows step 30.
 - ``viewer.png``: the live viewer of the shipped FetchPickAndPlace agent at episode 0,
   step 30 (the README's picture).
+- ``compare.html`` / ``.png``: the shipped FetchPickAndPlace agent (A) beside the report's
+  recipe before training (B: ``her_preset(..., "report")``, torch seed 0), 3 episodes
+  recorded with seed 0 for both, episode 1, as notebook 4 exports it; the picture shows
+  step 30.
 
 The pictures are for where an IFrame of the .html shows nothing (GitHub, nbviewer).
 """
@@ -62,6 +66,24 @@ def hindsight_episode() -> None:
     _export(recording, "hindsight_episode", 0, ("final", "future", "episode", "random"), 30)
 
 
+COMPARE_LABELS = ("FetchPickAndPlace-v4.pt (shipped)", "report recipe (untrained)")
+
+
+def compare() -> None:
+    import torch
+
+    from her_lab import her_preset
+    from her_lab.agents import agent_for_env
+    from her_lab.record import record_pair
+
+    torch.manual_seed(0)
+    untrained, _ = agent_for_env(her_preset("FetchPickAndPlace-v4", "report"), "FetchPickAndPlace-v4")
+    a, b = record_pair(CHECKPOINT, untrained, episodes=3, seed=0)
+    html = export_html(a, HERE / "compare.html", episode=1, hindsight=(), compare=b, labels=COMPARE_LABELS)
+    png = screenshot_page(html.as_uri(), HERE / "compare.png", seconds=30.5 * a.dt)
+    print(f"wrote {html} ({html.stat().st_size / 1e6:.1f} MB) and {HERE / 'compare.png'} {png.shape[1]}x{png.shape[0]}")
+
+
 def viewer() -> None:
     from her_lab import runs
     from her_lab.agents import load_goal_agent
@@ -75,7 +97,8 @@ def viewer() -> None:
     print(f"wrote {HERE / 'viewer.png'}")
 
 
-VIEWS = {"pick_and_place": pick_and_place, "hindsight_episode": hindsight_episode, "viewer": viewer}
+VIEWS = {"pick_and_place": pick_and_place, "hindsight_episode": hindsight_episode, "viewer": viewer,
+         "compare": compare}
 
 if __name__ == "__main__":
     names = sys.argv[1:] or list(VIEWS)

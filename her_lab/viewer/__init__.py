@@ -1,6 +1,7 @@
 """Visual debugger for DDPG + HER: replay recorded Fetch episodes in the browser.
 
-``ReplayViewer(recording).start()`` serves the replay; ``export_html`` and
+``ReplayViewer(recording).start()`` serves the replay, ``ReplayViewer.compare(a, b)`` two
+agents' recordings of the same episodes side by side; ``export_html`` and
 ``export_video`` write offline replays; ``hindsight_markers``, ``goal_grid`` and
 ``agent_callbacks`` (viewer.analysis) are what it draws, callable from a notebook.
 Importing this package before mujoco picks an offscreen GL backend (EGL, else

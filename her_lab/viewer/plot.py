@@ -98,9 +98,9 @@ class Curves:
         return cls(label, recording.q_values[e], recording.distance_to_goal(e))
 
 
-def draw_comparison(axes, curves: list[Curves], threshold: float, fontsize: float = 7) -> None:
+def draw_comparison(axes, curves: list[Curves], threshold: float, fontsize: float = 7, legend: bool = True) -> None:
     """Draw each agent's Q (on ``axes[0]``) and distance to goal (on ``axes[1]``, with
-    the success radius ``threshold`` dashed), one colour and line style per agent."""
+    the success radius ``threshold`` dotted), one colour and line style per agent."""
     ax_q, ax_d = axes
     for i, c in enumerate(curves):
         style = {"color": AGENT_COLORS[i % 2], "ls": AGENT_STYLES[i % 2], "lw": 1.3, "label": c.label}
@@ -111,7 +111,8 @@ def draw_comparison(axes, curves: list[Curves], threshold: float, fontsize: floa
     ax_d.set_ylabel("|ag - g|", fontsize=fontsize)
     ax_d.set_xlabel("step t", fontsize=fontsize)
     ax_d.set_xlim(0, max(len(c.distance) for c in curves) - 1)
-    ax_q.legend(fontsize=fontsize, loc="best", frameon=False)
+    if legend:
+        ax_q.legend(fontsize=fontsize, loc="best", frameon=False)
     if all(np.all(np.isnan(c.q_values)) for c in curves):
         ax_q.text(0.5, 0.5, "no critic (Q = NaN)", ha="center", va="center", transform=ax_q.transAxes,
                   fontsize=fontsize + 1)
