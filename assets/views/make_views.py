@@ -16,8 +16,8 @@ WebGL takes a minute or more per picture on a busy machine.
   step 30 (the README's picture).
 - ``compare.html`` / ``.png``: the shipped FetchPickAndPlace agent (A) beside the report's
   recipe before training (B: ``her_preset(..., "report")``, torch seed 0), 3 episodes
-  recorded with seed 0 for both, episode 1, as notebook 4 exports it; the picture shows
-  step 30.
+  recorded with seed 0 for both, episode 1, as notebook 4 exports it; the picture is the
+  MuJoCo camera of A and of B at step 30, side by side.
 
 The pictures are for where an IFrame of the .html shows nothing (GitHub, nbviewer).
 """
@@ -80,8 +80,38 @@ def compare() -> None:
     untrained, _ = agent_for_env(her_preset("FetchPickAndPlace-v4", "report"), "FetchPickAndPlace-v4")
     a, b = record_pair(CHECKPOINT, untrained, episodes=3, seed=0)
     html = export_html(a, HERE / "compare.html", episode=1, hindsight=(), compare=b, labels=COMPARE_LABELS)
-    png = screenshot_page(html.as_uri(), HERE / "compare.png", seconds=30.5 * a.dt)
-    print(f"wrote {html} ({html.stat().st_size / 1e6:.1f} MB) and {HERE / 'compare.png'} {png.shape[1]}x{png.shape[0]}")
+    _camera_pair(a, b, 1, 30, HERE / "compare.png")
+    print(f"wrote {html} ({html.stat().st_size / 1e6:.1f} MB) and {HERE / 'compare.png'}")
+
+
+def _camera_pair(a: Recording, b: Recording, episode: int, step: int, path: Path) -> None:
+    """The MuJoCo camera at ``step`` of ``episode`` for A and for B, side by side, titled.
+    (Two robots in one viser page take software WebGL longer than a busy machine allows.)"""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from her_lab.envs import make_env
+    from her_lab.record import restore_state
+    from her_lab.viewer.camera import OffscreenCamera
+
+    env = make_env(a.env_id)
+    env.reset(seed=a.seed)
+    cam = OffscreenCamera(env.unwrapped.model, 480, 480)
+    fig, axes = plt.subplots(1, 2, figsize=(9.6, 5.0), dpi=100, constrained_layout=True)
+    try:
+        for ax, side, name, rec in zip(axes, "AB", COMPARE_LABELS, (a, b)):
+            restore_state(env, rec, episode, step)
+            ax.imshow(cam.render(env.unwrapped.data))
+            outcome = "success" if rec.final_success[episode] else "failure"
+            ax.set_title(f"{side}: {name}, episode {episode} ({outcome}), step {step}", fontsize=10)
+            ax.axis("off")
+        fig.savefig(path)
+    finally:
+        plt.close(fig)
+        cam.close()
+        env.close()
 
 
 def viewer() -> None:
