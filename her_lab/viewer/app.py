@@ -82,7 +82,7 @@ class ReplayViewer:
 
     @classmethod
     def compare(cls, a: Recording, b: Recording, labels: tuple[str, str] | None = None,
-                       **kwargs: Any) -> "ReplayViewer":
+                **kwargs: Any) -> "ReplayViewer":
         """A viewer of two agents on the same episodes (``record_pair``): A's scene and
         B's side by side, each titled with its label (default: the checkpoint file
         names), both agents' Q and distance curves on one plot. ``kwargs`` as for
