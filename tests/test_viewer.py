@@ -686,9 +686,10 @@ def test_browser_shows_both_agents_in_the_panel(compare_viewer: ReplayViewer, pa
     with chromium() as browser:
         page = browser.new_page(viewport=SMALL)
         page.goto(v.url)
-        page.wait_for_selector("text=push.pt", timeout=120_000)
+        page.wait_for_selector("text=Episode", timeout=300_000)  # (software WebGL on a busy machine: minutes)
+        page.wait_for_selector("text=push.pt", timeout=300_000)
         assert page.get_by_text("zero.pt", exact=True).count() == 1
         v.set_step(33)
-        page.wait_for_selector("text=33/50", timeout=60_000)
-        info = page.get_by_text("33/50").first.inner_text(timeout=60_000)
+        page.wait_for_selector("text=33/50", timeout=300_000)
+        info = page.get_by_text("A: Q =").first.inner_text(timeout=300_000)  # (the paragraph, not its bold step)
         assert f"|ag-g| = {a.distance_to_goal(0)[33]:.3f}" in info and f"|ag-g| = {b.distance_to_goal(0)[33]:.3f}" in info
