@@ -99,9 +99,11 @@ def build_parser() -> argparse.ArgumentParser:
     rec.add_argument("--out", type=Path, required=True, help="the .npz file to write")
 
     view = sub.add_parser("view", help="replay episodes in the browser (viser 3D view)")
-    view.add_argument("source", help="a checkpoint (episodes are recorded first), a recording .npz, a run's "
-                                     "resume_state-NNNN.pt (its checkpoint's episodes, with the buffer's goals), or a "
-                                     "run directory: follow the training run, replaying each new epoch's agent")
+    view.add_argument("source", nargs="+", metavar="SOURCE",
+                      help="a checkpoint (episodes are recorded first), a recording .npz, a run's "
+                           "resume_state-NNNN.pt (its checkpoint's episodes, with the buffer's goals), a run "
+                           "directory (follow the training run, replaying each new epoch's agent), or two "
+                           "checkpoints A.pt B.pt: both agents on the same episodes, side by side")
     view.add_argument("--buffer", action="store_true",
                       help="open with the buffer's goals shown (HER tab): a recording's own episodes, or the "
                            "replay buffer of a checkpoint's run (its resume state); on for a resume state")
@@ -348,13 +350,54 @@ def _buffer_file(source: Path) -> Path | None:
     return ckpt_path.parent / state
 
 
+def _comparison(sources: list[str], episodes: int, seed: int):
+    """Recordings of two checkpoints on the same episodes, agent A, and the two labels."""
+    from her_lab.agents import load_goal_agent
+    from her_lab.envs import is_goal_env_id
+    from her_lab.record import record_pair
+    from her_lab.runs import load_checkpoint
+
+    paths = [Path(s) for s in sources]
+    for path in paths:
+        if path.suffix == ".npz":
+            raise UsageError(f"{path} is a recording; `her-lab view A.pt B.pt` compares two checkpoints, "
+                             "recording both on the same episodes (give the .pt files)")
+    ckpts = [load_checkpoint(path) for path in paths]
+    envs = [c["env_id"] for c in ckpts]
+    if envs[0] != envs[1]:
+        raise UsageError(f"{paths[0]} is a {envs[0]} agent and {paths[1]} a {envs[1]} agent; "
+                         "compare two agents of the same env")
+    if not is_goal_env_id(envs[0]):
+        raise UsageError(f"{paths[0]} is a {envs[0]} agent; the viewer replays Fetch (goal env) agents only")
+    agents = [load_goal_agent(c) for c in ckpts]
+    a, b = record_pair(agents[0], agents[1], envs[0], episodes, seed)
+    a.source, b.source = (f"checkpoint:{path}" for path in paths)
+    return a, b, agents[0], _short_names(paths)
+
+
+def _short_names(paths: list[Path]) -> tuple[str, str]:
+    """The file names, or as many trailing folders as tell two paths apart (run1/checkpoint.pt)."""
+    a, b = paths[0].resolve().parts, paths[1].resolve().parts
+    n = 1
+    while n < min(len(a), len(b)) and a[-n:] == b[-n:] and a != b:
+        n += 1
+    return "/".join(a[-n:]), "/".join(b[-n:])
+
+
 def cmd_view(args: argparse.Namespace) -> int:
+    if len(args.source) > 2:
+        raise UsageError(f"{len(args.source)} sources: give one (a checkpoint, a recording or a run directory) "
+                         "or two checkpoints to compare")
+    if len(args.source) == 2:
+        if args.buffer:
+            raise UsageError("--buffer shows one run's buffer: give one source")
+        return _view_two(args)
     from her_lab.goal_clouds import load_stored_episodes
     from her_lab.runs import CHECKPOINT
 
-    source = Path(args.source)
+    source = Path(args.source[0])
     if source.is_dir() and not args.buffer:
-        return _follow_run(args)
+        return _follow_run(args, source)
     with_buffer = args.buffer or _is_resume_state(source)
     if with_buffer and (args.export_html or args.export_video):
         raise UsageError("the buffer's goals are shown by the live viewer only: leave out --export-html/--export-video "
@@ -364,7 +407,7 @@ def cmd_view(args: argparse.Namespace) -> int:
     if _is_resume_state(source) and not (source.parent / CHECKPOINT).exists():
         raise UsageError(f"no {CHECKPOINT} beside {source} to record the run's episodes with; "
                          "keep the resume state in its run directory")
-    episodes_from = str(source.parent / CHECKPOINT) if _is_resume_state(source) else args.source
+    episodes_from = str(source.parent / CHECKPOINT) if _is_resume_state(source) else str(source)
     rec, agent = _recording_and_agent(episodes_from, args.episodes, args.seed)
     from her_lab.viewer import ReplayViewer, export_html, export_video
 
@@ -383,7 +426,7 @@ def cmd_view(args: argparse.Namespace) -> int:
         viewer.show_buffer_goals(True)
         print(f"her_lab viewer: buffer goals of {viewer.buffer_episodes.source} (HER tab, Buffer goals)")
     if source.suffix == ".npz":
-        viewer.watch(args.source)  # re-record to the same file and the browser follows
+        viewer.watch(source)  # re-record to the same file and the browser follows
     # (start() has printed the URL)
     episodes = f"{rec.n_episodes} episode{'s' if rec.n_episodes != 1 else ''}"
     print(f"her_lab viewer: {episodes} of {rec.env_id}; Ctrl+C to stop", flush=True)
@@ -391,7 +434,7 @@ def cmd_view(args: argparse.Namespace) -> int:
     return 0
 
 
-def _follow_run(args: argparse.Namespace) -> int:
+def _follow_run(args: argparse.Namespace, run_dir: Path) -> int:
     """`her-lab view RUN_DIR`: replay each new epoch's agent of a training run as it learns."""
     import time
 
@@ -401,7 +444,6 @@ def _follow_run(args: argparse.Namespace) -> int:
     from her_lab.viewer import ReplayViewer
     from her_lab.viewer.follow import RunFollower, check_run_dir, replay_epoch
 
-    run_dir = Path(args.source)
     try:
         check_run_dir(run_dir)
     except ValueError as err:
@@ -430,6 +472,20 @@ def _follow_run(args: argparse.Namespace) -> int:
         viewer.serve_forever()
     finally:
         follower.stop()
+    return 0
+
+
+def _view_two(args: argparse.Namespace) -> int:
+    """`her-lab view A.pt B.pt`: both agents on the same episodes, side by side."""
+    if args.export_html or args.export_video:
+        raise UsageError("--export-html/--export-video show one agent; give one source")
+    a, b, agent, labels = _comparison(args.source, args.episodes, args.seed)
+    from her_lab.viewer import ReplayViewer
+
+    viewer = ReplayViewer.compare(a, b, labels=labels, agent=agent, port=args.port, host=args.host).start()
+    print(f"her_lab viewer: A = {labels[0]}, B = {labels[1]}, {a.n_episodes} episodes of {a.env_id} "
+          "from the same starts and goals; Ctrl+C to stop", flush=True)
+    viewer.serve_forever()
     return 0
 
 

@@ -14,6 +14,10 @@ WebGL takes a minute or more per picture on a busy machine.
   strategies (k = 4), as notebook 2 exports it; the picture shows step 30.
 - ``viewer.png``: the live viewer of the shipped FetchPickAndPlace agent at episode 0,
   step 30 (the README's picture).
+- ``compare.html`` / ``.png``: the shipped FetchPickAndPlace agent (A) beside the report's
+  recipe before training (B: ``her_preset(..., "report")``, torch seed 0), 3 episodes
+  recorded with seed 0 for both, episode 1, as notebook 4 exports it; the picture is the
+  MuJoCo camera of A and of B at step 30, side by side.
 
 The pictures are for where an IFrame of the .html shows nothing (GitHub, nbviewer).
 """
@@ -62,6 +66,54 @@ def hindsight_episode() -> None:
     _export(recording, "hindsight_episode", 0, ("final", "future", "episode", "random"), 30)
 
 
+COMPARE_LABELS = ("FetchPickAndPlace-v4.pt (shipped)", "report recipe (untrained)")
+
+
+def compare() -> None:
+    import torch
+
+    from her_lab import her_preset
+    from her_lab.agents import agent_for_env
+    from her_lab.record import record_pair
+
+    torch.manual_seed(0)
+    untrained, _ = agent_for_env(her_preset("FetchPickAndPlace-v4", "report"), "FetchPickAndPlace-v4")
+    a, b = record_pair(CHECKPOINT, untrained, episodes=3, seed=0)
+    html = export_html(a, HERE / "compare.html", episode=1, hindsight=(), compare=b, labels=COMPARE_LABELS)
+    _camera_pair(a, b, 1, 30, HERE / "compare.png")
+    print(f"wrote {html} ({html.stat().st_size / 1e6:.1f} MB) and {HERE / 'compare.png'}")
+
+
+def _camera_pair(a: Recording, b: Recording, episode: int, step: int, path: Path) -> None:
+    """The MuJoCo camera at ``step`` of ``episode`` for A and for B, side by side, titled.
+    (Two robots in one viser page take software WebGL longer than a busy machine allows.)"""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from her_lab.envs import make_env
+    from her_lab.record import restore_state
+    from her_lab.viewer.camera import OffscreenCamera
+
+    env = make_env(a.env_id)
+    env.reset(seed=a.seed)
+    cam = OffscreenCamera(env.unwrapped.model, 480, 480)
+    fig, axes = plt.subplots(1, 2, figsize=(9.6, 5.0), dpi=100, constrained_layout=True)
+    try:
+        for ax, side, name, rec in zip(axes, "AB", COMPARE_LABELS, (a, b)):
+            restore_state(env, rec, episode, step)
+            ax.imshow(cam.render(env.unwrapped.data))
+            outcome = "success" if rec.final_success[episode] else "failure"
+            ax.set_title(f"{side}: {name}, episode {episode} ({outcome}), step {step}", fontsize=10)
+            ax.axis("off")
+        fig.savefig(path)
+    finally:
+        plt.close(fig)
+        cam.close()
+        env.close()
+
+
 def viewer() -> None:
     from her_lab import runs
     from her_lab.agents import load_goal_agent
@@ -75,7 +127,8 @@ def viewer() -> None:
     print(f"wrote {HERE / 'viewer.png'}")
 
 
-VIEWS = {"pick_and_place": pick_and_place, "hindsight_episode": hindsight_episode, "viewer": viewer}
+VIEWS = {"pick_and_place": pick_and_place, "hindsight_episode": hindsight_episode, "viewer": viewer,
+         "compare": compare}
 
 if __name__ == "__main__":
     names = sys.argv[1:] or list(VIEWS)
