@@ -4,6 +4,11 @@ A learner never needs this file: each notebook ends with its solutions, and
 ``course.show_solution(name)`` prints one. CI runs every notebook with these answers in
 place of the learner's stubs (``HER_LAB_SOLUTIONS=1``, see ``course.exercise``) to prove
 that every check cell passes and every notebook runs end to end.
+
+Each answer uses only names that the notebook printing it defines or imports, so the printed
+source runs there as it is (a parameter its stub leaves unannotated stays unannotated here).
+``ddpg_update``'s ``critic_targets`` is exercise 2's answer below and her_lab's in notebook 1:
+the same formula.
 """
 
 from __future__ import annotations
@@ -15,9 +20,10 @@ import numpy as np
 import torch
 from torch import nn
 
-from her_lab import ddpg, stats
+from her_lab import stats
 from her_lab.buffers import EpisodeBuffer
 from her_lab.config import HERConfig
+from her_lab.ddpg import actor_loss, critic_loss
 from her_lab.envs import make_env, reward_function
 from her_lab.goal_agent import GoalAgent
 from her_lab.her import HERBatch, RewardFn, sample_her_batch
@@ -54,8 +60,7 @@ def clipped_targets(rewards: torch.Tensor, next_q: torch.Tensor, gamma: float) -
     return y.clamp(-1.0 / (1.0 - gamma), 0.0)
 
 
-def her_batch(buffer: EpisodeBuffer, batch_size: int, k: int, reward_fn: RewardFn,
-              rng: np.random.Generator) -> HERBatch:
+def her_batch(buffer: EpisodeBuffer, batch_size: int, k: int, reward_fn, rng: np.random.Generator) -> HERBatch:
     # the corrected suspect is her_lab's own sampler: rewards from ag_{t+1}
     return sample_her_batch(buffer, batch_size, "future", k, reward_fn, rng)
 
@@ -65,21 +70,22 @@ def ddpg_update(actor: nn.Module, critic: nn.Module, actor_target: nn.Module, cr
                 gamma: float) -> None:
     obs, act, reward, next_obs = batch["obs"], batch["act"], batch["reward"], batch["next_obs"]
     with torch.no_grad():  # line 12: y from the TARGET networks, no gradient
-        y = ddpg.critic_targets(reward, critic_target(next_obs, actor_target(next_obs)), gamma, batch.get("terminated"))
-    loss_q = ddpg.critic_loss(critic(obs, act), y)  # line 13
+        y = critic_targets(reward, critic_target(next_obs, actor_target(next_obs)), gamma, batch["terminated"])
+    loss_q = critic_loss(critic(obs, act), y)  # line 13
     critic_opt.zero_grad()
     loss_q.backward()
     critic_opt.step()
     critic.requires_grad_(False)  # line 14: the critic is fixed while the actor climbs it
-    loss_pi = ddpg.actor_loss(critic(obs, actor(obs)))
+    loss_pi = actor_loss(critic(obs, actor(obs)))
     actor_opt.zero_grad()
     loss_pi.backward()
     actor_opt.step()
     critic.requires_grad_(True)
 
 
-def relabel_batch(buffer: EpisodeBuffer, batch_size: int, strategy: str, k: int, reward_fn: RewardFn,
-                  rng: np.random.Generator) -> HERBatch:
+def relabel_batch(buffer: EpisodeBuffer, batch_size: int, strategy: str, k: int, reward_fn,
+                  rng: np.random.Generator):
+    # her_lab's own sampler, listed above; it returns a HERBatch (the fields of the dict asked for)
     return sample_her_batch(buffer, batch_size, strategy, k, reward_fn, rng)
 
 
@@ -92,8 +98,8 @@ def goal_tensors(agent: GoalAgent, batch: HERBatch) -> dict[str, torch.Tensor]:
     }
 
 
-def cycle(agent: GoalAgent, cfg: HERConfig, envs: Any, buffer: EpisodeBuffer, reward_fn: RewardFn,
-          rng: np.random.Generator, horizon: int, episode_seed: int) -> None:
+def cycle(agent: GoalAgent, cfg: HERConfig, envs, buffer: EpisodeBuffer, reward_fn, rng: np.random.Generator,
+          horizon: int, episode_seed: int) -> None:
     def behaviour(o: np.ndarray, g: np.ndarray) -> np.ndarray:
         return agent.act(o, g, explore=True, rng=rng)
 
