@@ -29,6 +29,7 @@ def train(run_dir, epochs: int) -> None:
               progress=False)
 
 
+@pytest.mark.slow  # trains a tiny run
 def test_each_new_checkpoint_is_replayed_on_the_same_goals(tmp_path) -> None:
     train(tmp_path, epochs=1)
     first = replay_epoch(tmp_path, episodes=2, seed=3)
@@ -54,6 +55,7 @@ def test_each_new_checkpoint_is_replayed_on_the_same_goals(tmp_path) -> None:
         np.testing.assert_allclose(q, expected, rtol=1e-5)
 
 
+@pytest.mark.slow  # trains a tiny run
 def test_a_broken_checkpoint_keeps_the_replay_and_is_retried(tmp_path) -> None:
     train(tmp_path, epochs=1)
     first = replay_epoch(tmp_path, episodes=1)
@@ -68,6 +70,7 @@ def test_a_broken_checkpoint_keeps_the_replay_and_is_retried(tmp_path) -> None:
         assert follower.poll() and follower.epoch == 1
 
 
+@pytest.mark.slow  # trains a tiny run
 def test_the_follower_thread_switches_the_viewer_while_the_run_trains(tmp_path) -> None:
     train(tmp_path, epochs=1)
     first = replay_epoch(tmp_path, episodes=1)

@@ -91,6 +91,7 @@ def test_max_transitions_samples_and_subsample_caps(reward_fn) -> None:
         goal_cloud(ag, "fancy", 3, reward_fn, np.random.default_rng(0))
 
 
+@pytest.mark.slow  # trains a tiny run
 def test_stored_episodes_of_a_resume_state_are_its_replay_buffer(tmp_path) -> None:
     cfg = her_preset("FetchReach-v4").replace(epochs=1, cycles=1, episodes_per_cycle=2, workers=1, n_batches=1,
                                               batch_size=32, test_episodes=1)
