@@ -61,8 +61,18 @@ def clipped_targets(rewards: torch.Tensor, next_q: torch.Tensor, gamma: float) -
 
 
 def her_batch(buffer: EpisodeBuffer, batch_size: int, k: int, reward_fn, rng: np.random.Generator) -> HERBatch:
-    # the corrected suspect is her_lab's own sampler: rewards from ag_{t+1}
-    return sample_her_batch(buffer, batch_size, "future", k, reward_fn, rng)
+    T = buffer.horizon
+    ep = rng.integers(0, buffer.n_episodes, size=batch_size)
+    t = rng.integers(0, T, size=batch_size)
+    goal = buffer.g[ep, t].copy()
+    relabelled = rng.random(batch_size) < k / (1 + k)
+    j = rng.integers(t + 1, T + 1)
+    goal[relabelled] = buffer.ag[ep[relabelled], j[relabelled]]
+    next_ag = buffer.ag[ep, t + 1]
+    reward = reward_fn(next_ag, goal, None).astype(np.float32)  # the fix: r_t is read off ag_{t+1}, not ag_t
+    return HERBatch(obs=buffer.obs[ep, t], act=buffer.act[ep, t], goal=goal, next_obs=buffer.obs[ep, t + 1],
+                    next_ag=next_ag, reward=reward, episode=ep, t=t, relabelled=relabelled,
+                    goal_episode=np.where(relabelled, ep, -1), goal_step=np.where(relabelled, j, -1))
 
 
 def ddpg_update(actor: nn.Module, critic: nn.Module, actor_target: nn.Module, critic_target: nn.Module,
@@ -84,9 +94,29 @@ def ddpg_update(actor: nn.Module, critic: nn.Module, actor_target: nn.Module, cr
 
 
 def relabel_batch(buffer: EpisodeBuffer, batch_size: int, strategy: str, k: int, reward_fn,
-                  rng: np.random.Generator):
-    # her_lab's own sampler, listed above; it returns a HERBatch (the fields of the dict asked for)
-    return sample_her_batch(buffer, batch_size, strategy, k, reward_fn, rng)
+                  rng: np.random.Generator) -> dict[str, np.ndarray]:
+    T, n = buffer.horizon, buffer.n_episodes
+    ep = rng.integers(0, n, size=batch_size)  # 1. (episode, t) uniform
+    t = rng.integers(0, T, size=batch_size)
+    goal = buffer.g[ep, t].copy()
+    if strategy != "none":  # 2. a share 1 - 1/(1+k) gets a hindsight goal ag[e, j]
+        relabelled = rng.random(batch_size) >= 1.0 / (1.0 + k)
+        e = ep.copy()
+        if strategy == "final":
+            j = np.full(batch_size, T)
+        elif strategy == "future":
+            j = rng.integers(t + 1, T + 1)
+        elif strategy == "episode":
+            j = rng.integers(0, T + 1, size=batch_size)
+        elif strategy == "random":
+            e = rng.integers(0, n, size=batch_size)
+            j = rng.integers(0, T + 1, size=batch_size)
+        else:
+            raise ValueError(f"unknown strategy {strategy!r}")
+        goal[relabelled] = buffer.ag[e[relabelled], j[relabelled]]
+    reward = np.asarray(reward_fn(buffer.ag[ep, t + 1], goal, None), dtype=np.float32)  # 3. r(ag_{t+1}, g')
+    return {"obs": buffer.obs[ep, t], "act": buffer.act[ep, t], "next_obs": buffer.obs[ep, t + 1], "goal": goal,
+            "reward": reward, "episode": ep, "t": t}
 
 
 def goal_tensors(agent: GoalAgent, batch: HERBatch) -> dict[str, torch.Tensor]:
