@@ -496,9 +496,9 @@ def _client_pose(v: ReplayViewer):
     return CameraPose(np.asarray(cam.position, float), np.asarray(cam.look_at, float), float(cam.fov))
 
 
-def block_moves_once(rec: Recording, e: int = 0, s: int = 20, shift: float = 0.07) -> Recording:
-    """Episode e frozen at step s, except step s+1 where only the block is ``shift`` m
-    further along x (restored from the named state arrays, not sim_state)."""
+def block_moves_once(rec: Recording, e: int = 0, s: int = 20, shift: float = 0.07, steps: int = 1) -> Recording:
+    """Episode e frozen at step s, except steps s+1 .. s+steps where only the block is
+    ``shift`` m further along x (restored from the named state arrays, not sim_state)."""
     import dataclasses
 
     from her_lab.envs import make_env
@@ -513,8 +513,8 @@ def block_moves_once(rec: Recording, e: int = 0, s: int = 20, shift: float = 0.0
     env = make_env(rec.env_id)
     adr = env.unwrapped.model.joint("object0:joint").qposadr[0]
     env.close()
-    fields["qpos"][0, s + 1, adr] += shift
-    fields["achieved_goal"][0, s + 1, 0] += shift
+    fields["qpos"][0, s + 1:s + 1 + steps, adr] += shift
+    fields["achieved_goal"][0, s + 1:s + 1 + steps, 0] += shift
     fields["sim_state"] = np.zeros((1, rec.horizon + 1, 1))
     for name in ("actions", "rewards", "success", "q_values"):
         fields[name] = getattr(rec, name)[e:e + 1]
@@ -579,18 +579,16 @@ def test_browser_sees_the_block_move_the_goal_centred_and_labels_apart(rec: Reco
 
 
 @pytest.mark.browser
-# Expected to fail (not strict): on a clean clone, one step of the exported page's timeline changes 80 pixels of
-# the block's screen region, where the check asks for more than 150 (the live viewer passes it), so the check that
-# the export moves the block where the camera projects it fails; why the export changes fewer pixels is not known.
-@pytest.mark.xfail(strict=False, reason="one step of the exported page changes 80 pixels of the block's region "
-                   "(the check asks for more than 150)")
 def test_browser_exported_html_shows_what_the_live_viewer_shows(rec: Recording, tmp_path) -> None:
     """The exported page, in chromium: the same first view and colours as the live viewer
-    at the same step, and its timeline moves the block where the camera projects it."""
+    at the same step, and its timeline moves the block where the camera projects it.
+
+    The export's time field keeps one decimal (0.1 s, 2.5 steps of 0.04 s), so the block is
+    moved for three steps and the page sought to steps s and s+2."""
     _need_chromium()
     from her_lab.viewer.browser import canvas_box, chromium, dismiss_notifications, seek_export, wait_until_steady
 
-    moving, s = block_moves_once(rec), 20
+    moving, s = block_moves_once(rec, steps=3), 20
     html = export_html(moving, tmp_path / "replay.html", hindsight=())
     with ReplayViewer(moving, port=0, camera=False) as v, chromium() as browser:
         v.configure_hindsight(set(), labels=False)
@@ -606,7 +604,7 @@ def test_browser_exported_html_shows_what_the_live_viewer_shows(rec: Recording, 
         before = wait_until_steady(page, box)
         page.screenshot(path=str(tmp_path / "exported.png"))
         size = {"width": int(box["width"]), "height": int(box["height"])}
-        seek_export(page, (s + 1.5) * moving.dt)
+        seek_export(page, (s + 2.5) * moving.dt)
         after = wait_until_steady(page, box)
     same = _as_canvas(before, live.shape)
     h, w = live.shape[0] - 60, live.shape[1] - PANEL_PX  # (not the panel nor the time bar)

@@ -87,7 +87,8 @@ def dismiss_notifications(page: Any) -> None:
 
 def seek_export(page: Any, seconds: float) -> None:
     """Pause an exported replay (export_html) at ``seconds`` by typing into its playback
-    time field: step s of the replay starts at s * dt."""
+    time field: step s of the replay starts at s * dt. The field keeps one decimal, so a
+    seek lands on the step shown at ``seconds`` rounded to 0.1 s (2.5 steps of Fetch's 0.04 s)."""
     field = page.locator("input").first
     field.fill(f"{seconds:.2f}", timeout=120_000)
     field.press("Tab", timeout=120_000)  # leave the field: a typed space would toggle playback
