@@ -673,14 +673,14 @@ def test_two_browsers_connect_leave_and_come_back_mid_playback(rec: Recording, c
         return len(v.server.get_clients())
 
     def shows_the_panel(page) -> bool:
-        page.wait_for_selector("text=Episode", timeout=120_000)
+        # minutes of allowance: two pages loading at once with software WebGL on 2 slow cores
+        page.wait_for_selector("text=Episode", timeout=300_000)
         return page.get_by_text("Play", exact=True).count() + page.get_by_text("Pause", exact=True).count() > 0
 
     with ReplayViewer(rec, port=0, camera=False) as v, sync_playwright() as pw:
         browser = pw.chromium.launch(executable_path=str(CHROMIUM), headless=True, args=CHROMIUM_ARGS)
         try:
-            v.speed = 4.0
-            v.play()
+            v.play()  # (at 1x: playback streams the scene to every page while they load)
             first, second = browser.new_page(), browser.new_page()
             first.goto(v.url)
             second.goto(v.url)
