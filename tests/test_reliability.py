@@ -18,8 +18,8 @@ SMALL = ["--cycles", "2", "--set", "n_batches=5", "--set", "batch_size=64", "--s
 TINY = ["--epochs", "4", "--workers", "1", *SMALL]
 
 
-# Updates big enough that the 4 epochs take longer than the longest wait before a kill (9 s)
-# even on a fast, idle machine: with SMALL's they took 4.8 s, and no kill came before the end.
+# Updates big enough that an epoch takes seconds even on a fast, idle machine, so that a kill can
+# land inside one (with SMALL's, the 4 epochs took 4.8 s in all).
 SLOW_ENOUGH = ["--set", "n_batches=80", "--set", "batch_size=1024"]
 
 
@@ -29,22 +29,37 @@ def start(run_dir: Path, resume: bool) -> subprocess.Popen:
     return subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
 
 
+def wait_for(path: Path, proc: subprocess.Popen, timeout: float = 300.0) -> float:
+    """Seconds until PATH exists (or the process ended)."""
+    t0 = time.monotonic()
+    while not path.exists() and proc.poll() is None:
+        assert time.monotonic() - t0 < timeout, f"{path} did not appear in {timeout:.0f} s"
+        time.sleep(0.05)
+    return time.monotonic() - t0
+
+
 @pytest.mark.slow
 def test_sigkill_at_random_moments_then_resume(tmp_path):
+    # The kill moments are scaled to this machine's speed (its start-up and epoch time), so that
+    # they land inside training and checkpoint writes on a slow machine as on a fast one.
     run_dir = tmp_path / "run"
     rng = random.Random(7)
     kills = 0
-    for _ in range(3):
-        proc = start(run_dir, resume=run_dir.exists())  # what a user does: --resume, whatever was killed
-        time.sleep(rng.uniform(3.0, 9.0))
+    proc = start(run_dir, resume=False)
+    startup_s = wait_for(run_dir / runs.CONFIG, proc)
+    epoch_s = wait_for(run_dir / runs.CHECKPOINT, proc)
+    for round_ in range(3):
+        if round_:
+            proc = start(run_dir, resume=True)  # what a user does: --resume, whatever was killed
+            time.sleep(startup_s)
+        time.sleep(rng.uniform(0.05, 1.0) * epoch_s)
         if proc.poll() is None:
             proc.send_signal(signal.SIGKILL)
             kills += 1
         proc.wait(timeout=60)
-        if (run_dir / runs.CHECKPOINT).exists():
-            runs.load_checkpoint(run_dir / runs.CHECKPOINT)  # always loadable after a kill
-            rows = runs.read_metrics(run_dir / runs.METRICS)
-            assert [r["epoch"] for r in rows] == list(range(1, len(rows) + 1)), "no partial or repeated rows"
+        runs.load_checkpoint(run_dir / runs.CHECKPOINT)  # always loadable after a kill
+        rows = runs.read_metrics(run_dir / runs.METRICS)
+        assert [r["epoch"] for r in rows] == list(range(1, len(rows) + 1)), "no partial or repeated rows"
     assert kills >= 1
     proc = start(run_dir, resume=True)  # finish the run
     _, err = proc.communicate(timeout=300)
