@@ -280,8 +280,12 @@ _FAST_HER = HERConfig(
     test_episodes=20,
 )
 HER_TUNED: dict[str, HERConfig] = {
+    # Reach is learned once the critic gets enough updates per env step: 40 per cycle of 2
+    # episodes (20 per episode). It needs no big networks; 2x128 halves an update's cost
+    # at batch 256 against 3x256. 10 epochs: 10k env steps.
     "FetchReach-v4": _FAST_HER.replace(
-        episodes_per_cycle=4, n_batches=20, batch_size=256, cycles=5, epochs=10, random_eps=0.2
+        episodes_per_cycle=2, cycles=10, n_batches=40, batch_size=256, hidden_sizes=(128, 128), epochs=10,
+        random_eps=0.2,
     ),
     # Push has no grasped-start shortcut, so its values must propagate through the critic
     # alone: 4 episodes per cycle (4x more target updates per env step than PickAndPlace's
