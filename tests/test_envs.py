@@ -75,6 +75,7 @@ def test_unknown_gl_backend_is_a_one_line_fix(tmp_path):
     assert "MUJOCO_GL='bogus' is not a backend MuJoCo knows. Fix: export MUJOCO_GL=egl" in done.stderr
 
 
+@pytest.mark.slow  # two her-lab eval processes
 @pytest.mark.parametrize("pyopengl3", [False, True], ids=["pyopengl4-fails-at-context", "pyopengl3-fails-at-import"])
 def test_eval_needs_no_gl_library(tmp_path, pyopengl3):
     """MUJOCO_GL=osmesa without libOSMesa: evaluation renders nothing, so it runs. With
@@ -115,6 +116,7 @@ def test_camera_without_gl_library_says_what_to_install(tmp_path):
     assert "camera images off" in status and "apt-get install libegl1" in status and "libosmesa6" in status
 
 
+@pytest.mark.slow  # trains
 def test_training_needs_no_gl_at_all(tmp_path):
     done = _cli_with_gl("disable", tmp_path)
     assert done.returncode == 0, done.stderr

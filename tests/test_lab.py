@@ -9,6 +9,8 @@ import time
 import urllib.request
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 NOTEBOOKS = sorted(p.name for p in (ROOT / "notebooks").glob("*.ipynb"))
 
@@ -34,6 +36,7 @@ def _listed_notebooks(port: int, token: str, proc: subprocess.Popen, timeout: fl
     raise AssertionError(f"JupyterLab did not answer on port {port} within {timeout:.0f} s")
 
 
+@pytest.mark.slow  # starts JupyterLab
 def test_make_lab_serves_the_notebooks(tmp_path):
     """As whoever runs the tests (root in CI: --allow-root, which does nothing for anyone else)."""
     port, token = _free_port(), "her-lab-test"

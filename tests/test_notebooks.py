@@ -255,6 +255,9 @@ def _sampler_as_dict(buffer, n, rng):
 
 
 _REWARD = course._fetch_reward("FetchReach-v4")
+# check_cycle runs cycles of a small learner (seconds each): its right answer stays in make test-fast,
+# the wrong ones run in make test.
+TRAINS = pytest.mark.slow
 
 WHOLE_PIECES = [
     (course.check_ddpg_update, _ddpg_variant(), True),
@@ -277,11 +280,11 @@ WHOLE_PIECES = [
     (course.check_goal_tensors, _tensors_swapped, False),
     (course.check_goal_tensors, _tensors_float64, False),
     (course.check_cycle, _cycle_variant(), True),
-    (course.check_cycle, _cycle_variant(explore=False), False),
-    (course.check_cycle, _cycle_variant(store=False), False),
-    (course.check_cycle, _cycle_variant(relabel_for_norm=False), False),
-    (course.check_cycle, _cycle_variant(targets_every_step=True), False),
-    (course.check_cycle, _cycle_variant(targets=False), False),
+    pytest.param(course.check_cycle, _cycle_variant(explore=False), False, marks=TRAINS),
+    pytest.param(course.check_cycle, _cycle_variant(store=False), False, marks=TRAINS),
+    pytest.param(course.check_cycle, _cycle_variant(relabel_for_norm=False), False, marks=TRAINS),
+    pytest.param(course.check_cycle, _cycle_variant(targets_every_step=True), False, marks=TRAINS),
+    pytest.param(course.check_cycle, _cycle_variant(targets=False), False, marks=TRAINS),
     (course.check_strategy_sampler, lambda b, n, rng: sample_her_batch(b, n, "future", 4, _REWARD, rng), True),
     (course.check_strategy_sampler, lambda b, n, rng: sample_her_batch(b, n, "random", 1, _REWARD, rng), True),
     (course.check_strategy_sampler, lambda b, n, rng: sample_her_batch(b, n, "none", 4, _REWARD, rng), False),
@@ -329,11 +332,11 @@ def test_whole_piece_checks_accept_right_and_reject_wrong_answers(check, answer,
     (course.check_goal_tensors, _tensors_raw, "not normalised"),
     (course.check_goal_tensors, _tensors_next_ag, "same g"),
     (course.check_goal_tensors, _tensors_swapped, "swapped"),
-    (course.check_cycle, _cycle_variant(explore=False), "explore=True"),
-    (course.check_cycle, _cycle_variant(store=False), "buffer.store"),
-    (course.check_cycle, _cycle_variant(relabel_for_norm=False), "relabelled as the learner will see them"),
-    (course.check_cycle, _cycle_variant(targets_every_step=True), "ONCE per cycle"),
-    (course.check_cycle, _cycle_variant(targets=False), "did not move"),
+    pytest.param(course.check_cycle, _cycle_variant(explore=False), "explore=True", marks=TRAINS),
+    pytest.param(course.check_cycle, _cycle_variant(store=False), "buffer.store", marks=TRAINS),
+    pytest.param(course.check_cycle, _cycle_variant(relabel_for_norm=False), "relabelled as the learner will see them", marks=TRAINS),
+    pytest.param(course.check_cycle, _cycle_variant(targets_every_step=True), "ONCE per cycle", marks=TRAINS),
+    pytest.param(course.check_cycle, _cycle_variant(targets=False), "did not move", marks=TRAINS),
     (course.check_strategy_sampler, _sampler_reward_from_ag_t, "NEXT achieved goal"),
     (course.check_strategy_sampler, _sampler_as_dict, "HERBatch"),
     (course.check_summary, lambda v: (float(np.mean(v)), *stats.bootstrap_ci(v)), "plain mean"),
@@ -358,7 +361,7 @@ def test_checks_accept_right_and_reject_wrong_answers(check, answer, correct, ca
             check(answer, raise_on_fail=True)
 
 
-CHECKS = sorted({check for check, _, _ in CASES + WHOLE_PIECES}, key=lambda c: c.__name__)
+CHECKS = sorted({getattr(case, "values", case)[0] for case in CASES + WHOLE_PIECES}, key=lambda c: c.__name__)
 SOLUTIONS = {"check_soft_update": "soft_update", "check_critic_targets": "critic_targets",
              "check_future_strategy": "future_steps", "check_reward_function": "reward",
              "check_normalize": "normalize", "check_clipped_targets": "clipped_targets", "check_her_batch": "her_batch",

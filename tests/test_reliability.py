@@ -135,6 +135,7 @@ def test_resume_of_a_run_killed_before_its_first_checkpoint_starts_it_again(tmp_
     assert (run_dir / "notes.txt").exists()
 
 
+@pytest.mark.slow
 def test_ctrl_c_in_a_ddpg_run_saves_the_agent(tmp_path, monkeypatch):
     import her_lab.train_ddpg as td
     from her_lab.config import ddpg_preset

@@ -70,11 +70,14 @@ def test_plan_refuses_unknown_variants_repeated_seeds_and_another_envs_runs(tmp_
     (["--variants", "bogus"], "unknown variant bogus"),
     (["--seeds", "3", "3"], "seed 3 given twice"),
 ])
-def test_bad_sweep_input_is_one_line_exit_2_and_writes_nothing(tmp_path, args, message):
+def test_bad_sweep_input_is_one_line_exit_2_and_writes_nothing(tmp_path, args, message, capsys):
+    from her_lab import cli
+
     out = tmp_path / "sweep"
-    done = subprocess.run([*sweep_cmd(out), *args], capture_output=True, text=True, timeout=120, cwd=ROOT)
-    assert done.returncode == 2 and "Traceback" not in done.stderr, done.stderr
-    assert message in done.stderr
+    code = cli.main([*sweep_cmd(out), *args][3:])  # in this process: `her-lab` exits with what main returns
+    err = capsys.readouterr().err
+    assert code == 2 and len(err.strip().splitlines()) == 1, err
+    assert message in err
     assert not out.exists()
 
 

@@ -68,6 +68,7 @@ def test_normalisers_learn_from_the_relabelled_goals_of_the_new_episodes():
     assert agent.o_norm.count == both and np.allclose(agent.o_norm.mean, obs.mean(0))
 
 
+@pytest.mark.slow
 def test_resume_reproduces_an_uninterrupted_run(tmp_path):
     straight = train_her("FetchReach-v4", tiny(), seed=5, run_dir=tmp_path / "a", progress=False)
     train_her("FetchReach-v4", tiny(epochs=2), seed=5, run_dir=tmp_path / "b", progress=False)
@@ -98,6 +99,7 @@ def test_resume_refuses_a_changed_config(tmp_path):
         train_her("FetchReach-v4", tiny(epochs=2, k=2), seed=0, run_dir=tmp_path, resume=True, progress=False)
 
 
+@pytest.mark.slow
 def test_resume_accepts_the_same_env_layout_spelled_otherwise(tmp_path):
     # tiny() collects its 2 episodes in one round (envs_per_worker=0: 2 envs on 1 worker)
     train_her("FetchReach-v4", tiny(epochs=1, envs_per_worker=2), seed=0, run_dir=tmp_path, progress=False)
@@ -137,6 +139,7 @@ def test_fetch_reach_learns(tmp_path):
     assert max(margins) >= 0.6, f"test success {[m['test_success'] for m in last_two]}, doing nothing {idle}"
 
 
+@pytest.mark.slow
 def test_resume_from_checkpoint_alone(tmp_path):
     """A checkpoint without its replay buffer (as shipped in assets/) can still be continued."""
     train_her("FetchReach-v4", tiny(epochs=1), seed=2, run_dir=tmp_path, progress=False)
@@ -146,6 +149,7 @@ def test_resume_from_checkpoint_alone(tmp_path):
     assert resumed.metrics[1]["env_steps"] == 2 * resumed.metrics[0]["env_steps"]
 
 
+@pytest.mark.slow
 def test_a_kill_between_the_two_writes_of_a_checkpoint_still_resumes(tmp_path, monkeypatch, capsys):
     """The buffer state of epoch 2 is written, then the run dies before checkpoint.pt says so."""
     train_her("FetchReach-v4", tiny(epochs=1), seed=3, run_dir=tmp_path, progress=False)
@@ -198,6 +202,7 @@ def test_nan_q_value_is_named(tmp_path, monkeypatch):
     assert not (tmp_path / runs.CHECKPOINT).exists()
 
 
+@pytest.mark.slow
 def test_a_full_disk_keeps_the_last_checkpoint(tmp_path, monkeypatch):
     import errno
 
@@ -221,6 +226,7 @@ def test_a_full_disk_keeps_the_last_checkpoint(tmp_path, monkeypatch):
     assert [m["epoch"] for m in resumed.metrics] == [1, 2]
 
 
+@pytest.mark.slow
 def test_ctrl_c_mid_epoch_saves_the_agent_of_that_moment(tmp_path, monkeypatch):
     import her_lab.train_her as th
 

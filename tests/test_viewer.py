@@ -334,6 +334,7 @@ def test_export_html_is_self_contained_and_small(rec: Recording, tmp_path) -> No
     assert "__VISER_EMBED_DATA__" in text and path.stat().st_size < 3_000_000
 
 
+@pytest.mark.slow  # renders the episode's 51 frames offscreen, twice
 def test_export_video(rec: Recording, tmp_path) -> None:
     import imageio.v3 as iio
 
