@@ -281,8 +281,8 @@ _FAST_HER = HERConfig(
 )
 HER_TUNED: dict[str, HERConfig] = {
     # Reach is learned once the critic gets enough updates per env step: 40 per cycle of 2
-    # episodes (20 per episode). It needs no big networks; 2x128 halves an update's cost
-    # at batch 256 against 3x256. 10 epochs: 10k env steps.
+    # episodes (20 per episode). It needs no big networks: on a CPU an update of batch 256
+    # on 2x128 costs less than half of one on 3x256. 10 epochs: 10k env steps.
     "FetchReach-v4": _FAST_HER.replace(
         episodes_per_cycle=2, cycles=10, n_batches=40, batch_size=256, hidden_sizes=(128, 128), epochs=10,
         random_eps=0.2,
