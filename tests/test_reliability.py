@@ -12,6 +12,7 @@ import pytest
 
 from her_lab import runs
 from her_lab.agents import load_ddpg_agent
+from tests.helpers import wait_for
 
 SMALL = ["--cycles", "2", "--set", "n_batches=5", "--set", "batch_size=64", "--set", "test_episodes=2",
          "--no-progress"]
@@ -29,12 +30,10 @@ def start(run_dir: Path, resume: bool) -> subprocess.Popen:
     return subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
 
 
-def wait_for(path: Path, proc: subprocess.Popen, timeout: float = 300.0) -> float:
+def seconds_until(path: Path, proc: subprocess.Popen, timeout: float = 300.0) -> float:
     """Seconds until PATH exists (or the process ended)."""
     t0 = time.monotonic()
-    while not path.exists() and proc.poll() is None:
-        assert time.monotonic() - t0 < timeout, f"{path} did not appear in {timeout:.0f} s"
-        time.sleep(0.05)
+    assert wait_for(lambda: path.exists() or proc.poll() is not None, timeout), f"{path} did not appear in {timeout:.0f} s"
     return time.monotonic() - t0
 
 
@@ -46,8 +45,8 @@ def test_sigkill_at_random_moments_then_resume(tmp_path):
     rng = random.Random(7)
     kills = 0
     proc = start(run_dir, resume=False)
-    startup_s = wait_for(run_dir / runs.CONFIG, proc)
-    epoch_s = wait_for(run_dir / runs.CHECKPOINT, proc)
+    startup_s = seconds_until(run_dir / runs.CONFIG, proc)
+    epoch_s = seconds_until(run_dir / runs.CHECKPOINT, proc)
     for round_ in range(3):
         if round_:
             proc = start(run_dir, resume=True)  # what a user does: --resume, whatever was killed
