@@ -522,18 +522,23 @@ def block_moves_once(rec: Recording, e: int = 0, s: int = 20, shift: float = 0.0
     return dataclasses.replace(rec, **fields)
 
 
+def _where(mask: np.ndarray) -> str:
+    """Where the True pixels of ``mask`` lie, for an assertion message."""
+    ys, xs = np.nonzero(mask)
+    if not len(xs):
+        return "none"
+    return (f"{len(xs)} px, x {xs.min()}-{xs.max()}, y {ys.min()}-{ys.max()}, "
+            f"centre ({xs.mean():.0f}, {ys.mean():.0f})")
+
+
 @pytest.mark.browser
-# Expected to fail (not strict): on a clean clone, stepping the live viewer once changes 1.9% of the scene's
-# pixels away from the block's screen region, where the check allows 0.2%, so "the block moves and almost nothing
-# else changes" does not hold; what else changes on screen is not known.
-@pytest.mark.xfail(strict=False, reason="one step changes 1.9% of the pixels away from the block (the check allows "
-                   "0.2%)")
 def test_browser_sees_the_block_move_the_goal_centred_and_labels_apart(rec: Recording, tmp_path) -> None:
     """Live viewer, in chromium: stepping the timeline changes the pixels around the
     block (where the browser's camera projects it) and almost nowhere else; the goal
     shows in the central part of the first view; the labels are as many separate
     blobs as there are labels (overlapping boxes would merge)."""
     _need_chromium()
+    import imageio.v3 as iio
     from scipy import ndimage
 
     from her_lab.viewer.browser import chromium, wait_until_steady
@@ -548,12 +553,18 @@ def test_browser_sees_the_block_move_the_goal_centred_and_labels_apart(rec: Reco
         np.testing.assert_allclose(pose.position, v.scene.view.position, atol=1e-3)  # the task view first
         v.set_step(s + 1)
         after = wait_until_steady(page, box)
+        iio.imwrite(tmp_path / "before.png", before)
+        iio.imwrite(tmp_path / "after.png", after)
+        moved = _client_pose(v)  # a camera that moved between the two frames would change every edge
+        np.testing.assert_array_equal(moved.position, pose.position, "the camera moved when the step changed")
+        np.testing.assert_array_equal(moved.look_at, pose.look_at, "the camera moved when the step changed")
         changed = _changed(before, after)
         scene_part = np.zeros_like(changed)
         scene_part[:, :size["width"] - PANEL_PX] = True
         block = _region(pose, moving.achieved_goal[0, s:s + 2], size, 70)
         assert changed[block].sum() > 150, "the block's screen region did not change"
-        assert changed[scene_part & ~block].mean() < 0.002, "pixels away from the block changed"
+        away = scene_part & ~block & changed
+        assert away.sum() < 0.002 * (scene_part & ~block).sum(), f"pixels away from the block changed: {_where(away)}"
 
         v.scene.goal.visible = False
         no_goal = wait_until_steady(page, box)

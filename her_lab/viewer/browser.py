@@ -78,11 +78,14 @@ def wait_until_steady(page: Any, clip: dict[str, float] | None = None, timeout: 
         time.sleep(poll)
 
 
+_TOASTS = ".mantine-Notification-root, .mantine-Notifications-root"
+
+
 def dismiss_notifications(page: Any) -> None:
-    """Close viser's toasts (e.g. "Software WebGL rendering detected") so screenshots
-    show the scene; harmless when there are none."""
-    page.evaluate("document.querySelectorAll('.mantine-Notification-root, .mantine-Notifications-root')"
-                  ".forEach(n => n.remove())")
+    """Close viser's toasts (e.g. "Software WebGL rendering detected") and keep later ones
+    from showing on this page, so screenshots show the scene; harmless when there are none."""
+    page.add_style_tag(content=f"{_TOASTS} {{ display: none !important; }}")
+    page.evaluate(f"document.querySelectorAll('{_TOASTS}').forEach(n => n.remove())")
 
 
 def seek_export(page: Any, seconds: float) -> None:
