@@ -160,3 +160,22 @@ def test_compare_runs_smoke(tmp_path):
     proc = run("benchmarks.tools.compare_runs", str(shipped), str(today), "--out", str(out))
     assert proc.returncode == 1
     assert json.loads(out.read_text())["metrics"]["first_difference"]["epoch"] == 2
+
+
+@pytest.mark.slow
+def test_train_layouts_smoke(tmp_path):
+    out = tmp_path / "layouts.json"
+    proc = run("benchmarks.train_layouts", "FetchReach-v4", "--layouts", "1x1", "2x1", "--repeats", "1",
+               "--out", str(out), "--epochs", "1", "--cycles", "1", "--set", "n_batches=2")
+    assert proc.returncode == 0, proc.stderr
+    data = json.loads(out.read_text())
+    assert set(data["layouts"]) == {"1x1", "2x1"}
+    for layout in data["layouts"].values():
+        (row,) = layout["runs"]
+        assert row["wall_s"] > row["train_s"] > 0 and 0.0 <= row["test_success"] <= 1.0
+    assert data["extra_args"] == ["--epochs", "1", "--cycles", "1", "--set", "n_batches=2"]
+
+
+def test_train_layouts_rejects_a_malformed_layout():
+    proc = run("benchmarks.train_layouts", "FetchReach-v4", "--layouts", "2by2")
+    assert proc.returncode == 2 and "WORKERSxTHREADS" in proc.stderr
