@@ -5,7 +5,10 @@ depends on the goal, how often the object moves (her_lab.diagnostics.policy_repo
         assets/checkpoints/FetchPickAndPlace-v4.pt --out assets/ablations/FetchPickAndPlace-v4/final_actions.json
 
 Each checkpoint's deterministic policy is recorded on ``--episodes`` episodes of eval seed
-``--seed`` (the same starts and goals for every checkpoint).
+``--seed`` (the same starts and goals for every checkpoint). ``--update`` keeps the agents
+already in ``--out`` (recorded on the same episodes) and adds or replaces the ones given, so
+a run trained later joins the table without the weights of the earlier ones (ablation runs
+keep no weights in the repository).
 """
 
 from __future__ import annotations
@@ -27,8 +30,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--episodes", type=int, default=20)
     parser.add_argument("--seed", type=int, default=100)
     parser.add_argument("--out", type=Path, required=True, help="a .json file")
+    parser.add_argument("--update", action="store_true", help="keep the agents already in --out")
     args = parser.parse_args(argv)
     reports = {}
+    if args.update and args.out.exists():
+        earlier = json.loads(args.out.read_text())
+        if (earlier["episodes"], earlier["seed"]) != (args.episodes, args.seed):
+            parser.error(f"{args.out} was recorded on {earlier['episodes']} episodes of seed {earlier['seed']}; "
+                         f"give --episodes {earlier['episodes']} --seed {earlier['seed']} or another --out")
+        reports = earlier["runs"]
     for path in args.checkpoints:
         name = path.parent.name if path.name == "checkpoint.pt" else path.stem
         reports[name] = policy_report(record_episodes(path, episodes=args.episodes, seed=args.seed))

@@ -179,3 +179,21 @@ def test_train_layouts_smoke(tmp_path):
 def test_train_layouts_rejects_a_malformed_layout():
     proc = run("benchmarks.train_layouts", "FetchReach-v4", "--layouts", "2by2")
     assert proc.returncode == 2 and "WORKERSxTHREADS" in proc.stderr
+
+
+def test_final_actions_update_adds_agents_and_keeps_the_earlier_ones(tmp_path):
+    import shutil
+
+    ckpt = ROOT / "assets" / "checkpoints" / "FetchReach-v4.pt"
+    later = tmp_path / "later.pt"
+    shutil.copyfile(ckpt, later)
+    out = tmp_path / "actions.json"
+    assert run("benchmarks.final_actions", str(ckpt), "--episodes", "2", "--out", str(out)).returncode == 0
+    proc = run("benchmarks.final_actions", str(later), "--episodes", "2", "--out", str(out), "--update")
+    assert proc.returncode == 0, proc.stderr
+    runs = json.loads(out.read_text())["runs"]
+    assert set(runs) == {"FetchReach-v4", "later"} and runs["FetchReach-v4"] == runs["later"]
+    # other episodes than the file's: refused, the file kept
+    proc = run("benchmarks.final_actions", str(later), "--episodes", "3", "--out", str(out), "--update")
+    assert proc.returncode == 2 and "--episodes 2" in proc.stderr
+    assert set(json.loads(out.read_text())["runs"]) == {"FetchReach-v4", "later"}
