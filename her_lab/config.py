@@ -282,12 +282,10 @@ _FAST_HER = HERConfig(
 HER_TUNED: dict[str, HERConfig] = {
     # Reach is learned once the critic gets enough updates per env step: 40 per cycle of 2
     # episodes (20 per episode). It needs no big networks: on a CPU an update of batch 256
-    # on 2x128 costs less than half of one on 3x256. 10 epochs: 10k env steps. So small a
-    # job runs fastest in one process on one thread: a second env process or torch thread
-    # costs more in hand-offs than it saves (benchmarks/RESULTS.md).
+    # on 2x128 costs less than half of one on 3x256. 10 epochs: 10k env steps.
     "FetchReach-v4": _FAST_HER.replace(
         episodes_per_cycle=2, cycles=10, n_batches=40, batch_size=256, hidden_sizes=(128, 128), epochs=10,
-        random_eps=0.2, workers=1, torch_threads=1,
+        random_eps=0.2,
     ),
     # Push has no grasped-start shortcut, so its values must propagate through the critic
     # alone: 4 episodes per cycle (4x more target updates per env step than PickAndPlace's
