@@ -197,3 +197,24 @@ def test_final_actions_update_adds_agents_and_keeps_the_earlier_ones(tmp_path):
     proc = run("benchmarks.final_actions", str(later), "--episodes", "3", "--out", str(out), "--update")
     assert proc.returncode == 2 and "--episodes 2" in proc.stderr
     assert set(json.loads(out.read_text())["runs"]) == {"FetchReach-v4", "later"}
+
+
+def test_stable_from_is_the_first_epoch_after_the_last_dip():
+    from benchmarks.epoch_evals import stable_from
+
+    assert stable_from([0.3, 1.0, 0.9, 1.0, 1.0], 1.0) == 4
+    assert stable_from([1.0, 1.0], 1.0) == 1
+    assert stable_from([1.0, 0.99], 1.0) is None
+    assert stable_from([0.95, 0.89, 0.91], 0.9) == 3
+
+
+@pytest.mark.slow
+def test_epoch_evals_smoke(tmp_path):
+    out = tmp_path / "evals.json"
+    proc = run("benchmarks.epoch_evals", "FetchReach-v4", "--seeds", "0", "--epochs", "2", "--episodes", "2",
+               "--out", str(out), "--cycles", "1", "--set", "n_batches=2")
+    assert proc.returncode == 0, proc.stderr
+    data = json.loads(out.read_text())
+    rates = data["seeds"]["0"]["success_per_epoch"]
+    assert len(rates) == 2 and all(r in (0.0, 0.5, 1.0) for r in rates)
+    assert data["extra_args"] == ["--cycles", "1", "--set", "n_batches=2"]
