@@ -60,6 +60,9 @@ VARIANTS: dict[str, list[str]] = {
     "report+action-penalty": [*_REPORT, "--set", "action_l2=1.0"],
     "report+her-networks": [*_REPORT, "--set", "networks=mlp", "--set", "hidden_sizes=256,256,256",
                             "--set", "critic_weight_decay=0"],
+    # two of her_lab's ingredients that only work together (notebook 4): grasped starts put the
+    # block in the air, and only `future` turns those moments into goals
+    "report+grasped-starts+future": [*_REPORT, "--set", "grasped_start_prob=0.5", "--strategy", "future", "--k", "4"],
 }
 
 FINAL_EVAL = "final_eval.json"
