@@ -1,6 +1,7 @@
 """Time a whole `her-lab train` run under several process/thread layouts.
 
     python -m benchmarks.train_layouts FetchReach-v4 --layouts 1x1 2x2 --repeats 3
+    python -m benchmarks.train_layouts FetchReach-v4 --layouts 2x2 --seeds 0 1 2 3 4
 
 A layout WxT is ``--set workers=W --set torch_threads=T``: W processes stepping envs (this
 one included) and T torch threads for the updates. The runs alternate between layouts
@@ -8,7 +9,10 @@ one included) and T torch threads for the updates. The runs alternate between la
 layout: the median over the repeats of the command's wall-clock time (start-up included)
 and of the training clock (metrics.csv's last ``wall_time``), their ratio to the first
 layout's, and the final test success of each run (the same seed learns the same task in
-every layout; a layout that changed what is learned would show here).
+every layout; a layout that changed what is learned would show here). Each run's training
+clock at the end of every epoch is kept in the JSON (``epoch_wall_s``), so the time to any
+epoch of each seed can be read from it. With several ``--seeds`` every repeat runs each seed
+once per layout.
 """
 
 from __future__ import annotations
@@ -43,8 +47,9 @@ def time_run(env_id: str, seed: int, layout: tuple[int, int], run_dir: Path, ext
     start = time.perf_counter()
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
     wall = time.perf_counter() - start
-    last = runs.read_metrics(run_dir / runs.METRICS)[-1]
-    return {"wall_s": wall, "train_s": float(last["wall_time"]), "test_success": float(last["test_success"])}
+    rows = runs.read_metrics(run_dir / runs.METRICS)
+    return {"seed": seed, "wall_s": wall, "train_s": float(rows[-1]["wall_time"]),
+            "test_success": float(rows[-1]["test_success"]), "epoch_wall_s": [float(r["wall_time"]) for r in rows]}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -52,19 +57,21 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("env_id")
     parser.add_argument("--layouts", type=parse_layout, nargs="+", default=[(1, 1), (2, 2)])
     parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0])
     parser.add_argument("--out", type=Path, default=None, help="JSON of every run and the medians")
     args, extra = parser.parse_known_args(argv)
     found: dict[tuple[int, int], list[dict[str, float]]] = {layout: [] for layout in args.layouts}
     with tempfile.TemporaryDirectory() as tmp:
         for r in range(args.repeats):
-            for layout in args.layouts:
-                found[layout].append(time_run(args.env_id, args.seed, layout, Path(tmp) / f"run-{r}", extra))
+            for seed in args.seeds:
+                for layout in args.layouts:
+                    found[layout].append(time_run(args.env_id, seed, layout, Path(tmp) / f"run-{r}", extra))
     medians = {layout: {k: statistics.median(x[k] for x in rows) for k in ("wall_s", "train_s")}
                for layout, rows in found.items()}
     first = medians[args.layouts[0]]
-    print(f"{args.env_id}, seed {args.seed}, {args.repeats} runs per layout (median; ratio to {args.layouts[0][0]}x"
-          f"{args.layouts[0][1]})")
+    seeds = " ".join(map(str, args.seeds))
+    print(f"{args.env_id}, seeds {seeds}, {args.repeats * len(args.seeds)} runs per layout (median; ratio to "
+          f"{args.layouts[0][0]}x{args.layouts[0][1]})")
     print(f"{'workers x threads':>18} {'command s':>10} {'ratio':>6} {'training s':>11} {'ratio':>6}  final test success")
     for layout, m in medians.items():
         successes = " ".join(f"{x['test_success']:.2f}" for x in found[layout])
@@ -72,7 +79,7 @@ def main(argv: list[str] | None = None) -> int:
               f"{m['train_s']:>11.1f} {m['train_s'] / first['train_s']:>6.2f}  {successes}")
     if args.out is not None:
         args.out.parent.mkdir(parents=True, exist_ok=True)
-        report = {"env_id": args.env_id, "seed": args.seed, "repeats": args.repeats, "extra_args": extra,
+        report = {"env_id": args.env_id, "seeds": args.seeds, "repeats": args.repeats, "extra_args": extra,
                   "layouts": {f"{w}x{t}": {"runs": found[(w, t)], "median": medians[(w, t)]}
                               for w, t in args.layouts}}
         args.out.write_text(json.dumps(report, indent=2) + "\n")

@@ -173,6 +173,7 @@ def test_train_layouts_smoke(tmp_path):
     for layout in data["layouts"].values():
         (row,) = layout["runs"]
         assert row["wall_s"] > row["train_s"] > 0 and 0.0 <= row["test_success"] <= 1.0
+        assert row["seed"] == 0 and row["epoch_wall_s"] == [row["train_s"]]
     assert data["extra_args"] == ["--epochs", "1", "--cycles", "1", "--set", "n_batches=2"]
 
 
