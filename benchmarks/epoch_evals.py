@@ -6,8 +6,8 @@ the agent stays at a level.
 
 A run's own tests (20 episodes an epoch) are too few to tell 1.00 from 0.97. So each seed is
 trained one epoch at a time (`her-lab train ... --epochs 1`, then `--resume --epochs e`) and
-every epoch's checkpoint is evaluated with `her-lab eval --episodes N` (eval seed 0: the same
-goals for every epoch and seed). A resumed run is bit for bit the continuous one (tested in
+every epoch's checkpoint is evaluated as `her-lab eval --episodes N` does it, in this process
+(``evaluate_checkpoint``, eval seed 0: the same goals for every epoch and seed). A resumed run is bit for bit the continuous one (tested in
 tests/test_train_her.py), so these are the agents of `her-lab train ENV --seed S` after
 each epoch. Reported per seed: the evaluations, and the first epoch from which every later
 one is >= level ("stable from"). Extra arguments go to `her-lab train`.
@@ -23,11 +23,7 @@ import tempfile
 from pathlib import Path
 
 from her_lab import runs
-
-
-def _her_lab(*args: str) -> str:
-    proc = subprocess.run([sys.executable, "-m", "her_lab.cli", *args], check=True, capture_output=True, text=True)
-    return proc.stdout
+from her_lab.evaluate import evaluate_checkpoint
 
 
 def epoch_evals(env_id: str, seed: int, epochs: int, episodes: int, run_dir: Path, extra: list[str]) -> list[float]:
@@ -35,10 +31,10 @@ def epoch_evals(env_id: str, seed: int, epochs: int, episodes: int, run_dir: Pat
     rates = []
     for epoch in range(1, epochs + 1):
         resume = ["--resume"] if epoch > 1 else ["--force"]
-        _her_lab("train", env_id, "--seed", str(seed), "--epochs", str(epoch), "--run-dir", str(run_dir),
-                 "--no-progress", *resume, *extra)
-        out = _her_lab("eval", str(run_dir / runs.CHECKPOINT), "--episodes", str(episodes), "--json")
-        rates.append(float(json.loads(out.strip().splitlines()[-1])["success_rate"]))
+        subprocess.run([sys.executable, "-m", "her_lab.cli", "train", env_id, "--seed", str(seed), "--epochs",
+                        str(epoch), "--run-dir", str(run_dir), "--no-progress", *resume, *extra],
+                       check=True, stdout=subprocess.DEVNULL)
+        rates.append(float(evaluate_checkpoint(run_dir / runs.CHECKPOINT, episodes, seed=0)["success_rate"]))
     return rates
 
 
