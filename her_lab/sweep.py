@@ -65,6 +65,33 @@ VARIANTS: dict[str, list[str]] = {
     "report+grasped-starts+future": [*_REPORT, "--set", "grasped_start_prob=0.5", "--strategy", "future", "--k", "4"],
 }
 
+# what each variant changes, in words (notebook 5's tables and plots label runs with these)
+ABOUT: dict[str, str] = {
+    "default": "the task's tuned preset",
+    "future": "future goals, k = 4 (the recipe)",
+    "final": "final goal only, k = 4 (report: k = 1)",
+    "final-k1": "final goal only, k = 1",
+    "episode": "goals from anywhere in the episode",
+    "random": "goals from any stored episode",
+    "none": "no relabelling (DDPG on the sparse reward)",
+    "no-normalisation": "the preset, without input normalisation",
+    "timeouts-terminal": "the preset, time limits treated as terminal",
+    "no-target-clip": "the preset, critic targets not clipped",
+    "no-random-actions": "the preset, without random actions",
+    "no-grasped-starts": "the preset, no episode starts grasped",
+    "moved-half": "half of each minibatch from episodes that moved the object",
+    "report": "the report's recipe, read literally",
+    "report+future": "report, with future goals (k = 4) for final",
+    "report+grasped-starts": "report, half the training episodes grasped",
+    "report+normalisation": "report, with input normalisation",
+    "report+timeouts-not-terminal": "report, time limits not terminal",
+    "report+target-clip": "report, critic targets clipped",
+    "report+random-actions": "report, with random actions (random_eps 0.3)",
+    "report+action-penalty": "report, with the action penalty (action_l2 1)",
+    "report+her-networks": "report, 3x256 networks without weight decay",
+    "report+grasped-starts+future": "report, grasped starts and future (k = 4)",
+}
+
 FINAL_EVAL = "final_eval.json"
 TRAIN_LOG = "train.log"
 SUMMARY = "summary.json"
@@ -405,5 +432,5 @@ def table(summary: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-__all__ = ["VARIANTS", "Job", "SweepError", "plan", "run_job", "run_grid", "summarise", "sweep", "table",
+__all__ = ["ABOUT", "VARIANTS", "Job", "SweepError", "plan", "run_job", "run_grid", "summarise", "sweep", "table",
            "with_earlier_runs"]

@@ -14,7 +14,7 @@ import pytest
 
 from her_lab import runs
 from her_lab.stats import bootstrap_ci, iqm, steps_to_reach
-from her_lab.sweep import FINAL_EVAL, SUMMARY, SweepError, plan, with_earlier_runs
+from her_lab.sweep import ABOUT, FINAL_EVAL, SUMMARY, VARIANTS, SweepError, plan, with_earlier_runs
 from tests.helpers import wait_for
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -53,6 +53,11 @@ def test_steps_to_reach_needs_three_epochs_at_the_level():
 
 
 # --------------------------------------------------------------------------- bad input
+def test_every_variant_says_what_it_changes():
+    assert set(ABOUT) == set(VARIANTS)
+    assert all(text.strip() for text in ABOUT.values())
+
+
 def test_plan_refuses_unknown_variants_repeated_seeds_and_another_envs_runs(tmp_path):
     with pytest.raises(SweepError, match="unknown variant futur; choose from default"):
         plan("FetchReach-v4", ["futur"], [0], tmp_path)
