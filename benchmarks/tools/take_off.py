@@ -33,6 +33,11 @@ def windows(rows: list[dict], size: int) -> list[dict]:
     return out
 
 
+def variant_of(run: Path) -> str:
+    """A sweep's run directory VARIANT-seedS -> VARIANT (any other name is its own variant)."""
+    return run.name.rsplit("-seed", 1)[0]
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("runs", nargs="+", type=Path)
@@ -44,20 +49,26 @@ def main(argv: list[str] | None = None) -> int:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(len(PANELS), 1, figsize=(6.4, 9.5), dpi=100, sharex=True)
-    table = {}
-    for i, run in enumerate(args.runs):
+    # one colour per variant (the run's name before "-seedS"), one line style per seed of it
+    variants = list(dict.fromkeys(variant_of(run) for run in args.runs))
+    palette = plt.get_cmap("tab10" if len(variants) <= 10 else "tab20")
+    styles = ("-", "--", ":", "-.")
+    fig, axes = plt.subplots(len(PANELS), 1, figsize=(9.6, 9.5), dpi=100, sharex=True, layout="constrained")
+    table, seen = {}, {}
+    for run in args.runs:
         rows = read_metrics(run / METRICS)
         table[run.name] = windows(rows, args.window)
+        variant = variant_of(run)
+        seen[variant] = seen.get(variant, -1) + 1
+        colour, style = palette(variants.index(variant) % palette.N), styles[seen[variant] % len(styles)]
         for ax, (key, title) in zip(axes, PANELS, strict=True):
             if key in rows[0]:
-                ax.plot([r["env_steps"] for r in rows], [r[key] for r in rows], color=f"C{i}", lw=1.3,
+                ax.plot([r["env_steps"] for r in rows], [r[key] for r in rows], color=colour, ls=style, lw=1.2,
                         label=run.name)
             ax.set_ylabel(title, fontsize=8)
             ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=7)
+    fig.legend(*axes[0].get_legend_handles_labels(), loc="outside right upper", fontsize=7)
     axes[-1].set_xlabel("env steps")
-    fig.tight_layout()
     args.out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(args.out)
     args.out.with_suffix(".json").write_text(json.dumps(table, indent=1) + "\n")
