@@ -48,6 +48,7 @@ VARIANTS: dict[str, list[str]] = {
     "no-target-clip": ["--no-target-clip"],
     "no-random-actions": ["--set", "random_eps=0"],
     "no-grasped-starts": ["--set", "grasped_start_prob=0"],
+    "no-action-penalty": ["--set", "action_l2=0"],
     "moved-half": ["--set", "moved_share=0.5"],
     # the report's recipe read literally (config preset "report") and one of her_lab's ingredients added
     "report": _REPORT,
@@ -60,6 +61,8 @@ VARIANTS: dict[str, list[str]] = {
     "report+action-penalty": [*_REPORT, "--set", "action_l2=1.0"],
     "report+her-networks": [*_REPORT, "--set", "networks=mlp", "--set", "hidden_sizes=256,256,256",
                             "--set", "critic_weight_decay=0"],
+    "report+gamma-0.98": [*_REPORT, "--set", "gamma=0.98"],
+    "report+large-batches": [*_REPORT, "--set", "batch_size=2048"],
     # two of her_lab's ingredients that only work together (notebook 4): grasped starts put the
     # block in the air, and only `future` turns those moments into goals
     "report+grasped-starts+future": [*_REPORT, "--set", "grasped_start_prob=0.5", "--strategy", "future", "--k", "4"],
@@ -79,6 +82,7 @@ ABOUT: dict[str, str] = {
     "no-target-clip": "the preset, critic targets not clipped",
     "no-random-actions": "the preset, without random actions",
     "no-grasped-starts": "the preset, no episode starts grasped",
+    "no-action-penalty": "the preset, without the action penalty",
     "moved-half": "half of each minibatch from episodes that moved the object",
     "report": "the report's recipe, read literally",
     "report+future": "report, with future goals (k = 4) for final",
@@ -89,6 +93,8 @@ ABOUT: dict[str, str] = {
     "report+random-actions": "report, with random actions (random_eps 0.3)",
     "report+action-penalty": "report, with the action penalty (action_l2 1)",
     "report+her-networks": "report, 3x256 networks without weight decay",
+    "report+gamma-0.98": "report, gamma 0.98 for 0.99",
+    "report+large-batches": "report, batches of 2048 for 128",
     "report+grasped-starts+future": "report, grasped starts and future (k = 4)",
 }
 
