@@ -315,8 +315,8 @@ def _describe(result: dict[str, Any]) -> str:
 def with_earlier_runs(jobs: Sequence[Job], out: Path) -> list[Job]:
     """``jobs`` and the finished runs an earlier sweep left in OUT (same env, a known variant,
     the same number of test episodes), so that a sweep run again for more seeds or another
-    variant summarises the whole folder, not only its own runs. Variants keep their order of
-    first appearance, seeds are sorted."""
+    variant summarises the whole folder, not only its own runs. Variants come in
+    ``VARIANTS``' order whichever sweep ran them, seeds sorted."""
     if not jobs:
         return []
     known = {(j.variant, j.seed) for j in jobs}
@@ -329,7 +329,7 @@ def with_earlier_runs(jobs: Sequence[Job], out: Path) -> list[Job]:
         job = Job(first.env_id, variant, int(seed), config.parent, tuple(VARIANTS[variant]), None, first.eval_episodes)
         if finished(job) is not None:
             earlier.append(job)
-    order = list(dict.fromkeys(j.variant for j in [*jobs, *earlier]))
+    order = list(VARIANTS)
     return sorted([*jobs, *earlier], key=lambda j: (order.index(j.variant), j.seed))
 
 

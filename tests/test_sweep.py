@@ -103,6 +103,9 @@ def test_a_sweep_for_more_seeds_summarises_the_runs_already_in_out(tmp_path):
     jobs = plan("FetchReach-v4", ["default"], [1, 0], tmp_path, eval_episodes=4)
     names = [j.name for j in with_earlier_runs(jobs, tmp_path)]
     assert names == ["default-seed0", "default-seed1", "default-seed3", "none-seed0"]
+    # the summary's order is VARIANTS', not the order a sweep named them in
+    jobs = plan("FetchReach-v4", ["none", "default"], [0], tmp_path, eval_episodes=4)
+    assert [j.name for j in with_earlier_runs(jobs, tmp_path)] == ["default-seed0", "default-seed3", "none-seed0"]
 
 
 # --------------------------------------------------------------------------- a real grid on Ray
