@@ -131,6 +131,12 @@ def run_dir_of(out: Path, variant: str, seed: int) -> Path:
     return out / f"{variant}-seed{seed}"
 
 
+def variant_and_seed(run_dir: Path) -> tuple[str, int | None]:
+    """``run_dir_of``'s inverse: OUT/VARIANT-seedS -> (VARIANT, S); (its name, None) for any other folder."""
+    variant, sep, seed = run_dir.name.rpartition("-seed")
+    return (variant, int(seed)) if sep and seed.isdigit() else (run_dir.name, None)
+
+
 def plan(env_id: str, variants: Sequence[str], seeds: Sequence[int], out: Path, epochs: int | None = None,
          extra: Sequence[str] = (), cpus_per_run: int = 1, eval_episodes: int = 100) -> list[Job]:
     """The grid, seed-major (a sweep stopped part-way still covers every variant once).
@@ -323,10 +329,10 @@ def with_earlier_runs(jobs: Sequence[Job], out: Path) -> list[Job]:
     first = jobs[0]
     earlier = []
     for config in sorted(out.glob("*/" + runs.CONFIG)):
-        variant, _, seed = config.parent.name.rpartition("-seed")
-        if variant not in VARIANTS or not seed.isdigit() or (variant, int(seed)) in known:
+        variant, seed = variant_and_seed(config.parent)
+        if variant not in VARIANTS or seed is None or (variant, seed) in known:
             continue
-        job = Job(first.env_id, variant, int(seed), config.parent, tuple(VARIANTS[variant]), None, first.eval_episodes)
+        job = Job(first.env_id, variant, seed, config.parent, tuple(VARIANTS[variant]), None, first.eval_episodes)
         if finished(job) is not None:
             earlier.append(job)
     order = list(VARIANTS)
@@ -439,4 +445,4 @@ def table(summary: dict[str, Any]) -> str:
 
 
 __all__ = ["ABOUT", "VARIANTS", "Job", "SweepError", "plan", "run_job", "run_grid", "summarise", "sweep", "table",
-           "with_earlier_runs"]
+           "variant_and_seed", "with_earlier_runs"]

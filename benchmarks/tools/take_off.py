@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from her_lab.runs import METRICS, read_metrics
+from her_lab.sweep import variant_and_seed
 
 PANELS = (("test_success", "test success (20 episodes)"), ("achieved_moved", "episodes that moved the object"),
           ("reached_share", "replayed rewards 'reached'"), ("mean_q", "mean Q"), ("q_std", "Q spread (std)"))
@@ -33,11 +34,6 @@ def windows(rows: list[dict], size: int) -> list[dict]:
     return out
 
 
-def variant_of(run: Path) -> str:
-    """A sweep's run directory VARIANT-seedS -> VARIANT (any other name is its own variant)."""
-    return run.name.rsplit("-seed", 1)[0]
-
-
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("runs", nargs="+", type=Path)
@@ -50,7 +46,7 @@ def main(argv: list[str] | None = None) -> int:
     import matplotlib.pyplot as plt
 
     # one colour per variant (the run's name before "-seedS"), one line style per seed of it
-    variants = list(dict.fromkeys(variant_of(run) for run in args.runs))
+    variants = list(dict.fromkeys(variant_and_seed(run)[0] for run in args.runs))
     palette = plt.get_cmap("tab10" if len(variants) <= 10 else "tab20")
     styles = ("-", "--", ":", "-.")
     fig, axes = plt.subplots(len(PANELS), 1, figsize=(9.6, 9.5), dpi=100, sharex=True, layout="constrained")
@@ -58,7 +54,7 @@ def main(argv: list[str] | None = None) -> int:
     for run in args.runs:
         rows = read_metrics(run / METRICS)
         table[run.name] = windows(rows, args.window)
-        variant = variant_of(run)
+        variant = variant_and_seed(run)[0]
         seen[variant] = seen.get(variant, -1) + 1
         colour, style = palette(variants.index(variant) % palette.N), styles[seen[variant] % len(styles)]
         for ax, (key, title) in zip(axes, PANELS, strict=True):
