@@ -49,7 +49,7 @@ def main(argv: list[str] | None = None) -> int:
     variants = list(dict.fromkeys(variant_and_seed(run)[0] for run in args.runs))
     palette = plt.get_cmap("tab10" if len(variants) <= 10 else "tab20")
     styles = ("-", "--", ":", "-.")
-    fig, axes = plt.subplots(len(PANELS), 1, figsize=(9.6, 9.5), dpi=100, sharex=True, layout="constrained")
+    fig, axes = plt.subplots(len(PANELS), 1, figsize=(9.6, 9.5), dpi=75, sharex=True, layout="constrained")
     table, seen = {}, {}
     for run in args.runs:
         rows = read_metrics(run / METRICS)
