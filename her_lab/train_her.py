@@ -104,6 +104,7 @@ def train_her(
             losses: list[dict[str, float]] = []
             train_success: list[float] = []
             moved: list[bool] = []
+            lifted: list[bool] = []
             bar.set_description(f"HER {env_id} epoch {epoch + 1}/{cfg.epochs}")
             for cycle in range(cfg.cycles):
                 episode_seed = seed * 1_000_003 + (epoch * cfg.cycles + cycle) * 97
@@ -112,6 +113,7 @@ def train_her(
                 losses += result.losses
                 train_success += result.success
                 moved += result.achieved_moved
+                lifted += result.achieved_lifted
                 env_steps += len(result.success) * T
                 bar.update(1)
                 runs.raise_pending_ctrl_c()
@@ -124,7 +126,7 @@ def train_her(
                 test = evaluate_goal_policy(test_envs, deterministic, T, cfg.test_episodes,
                                             seed=TEST_SEED_OFFSET + seed * 1000 + epoch)
             row = _epoch_row(epoch + 1, env_steps, buffer, agent, time.perf_counter() - t0, train_success, test, losses,
-                             moved)
+                             moved, lifted)
             metrics.append(row)
             bar.set_postfix(test_success=f"{row['test_success']:.2f}",
                             train_success=f"{row['train_success']:.2f}", q=f"{row['mean_q']:.1f}", steps=f"{env_steps:,}")
@@ -164,12 +166,14 @@ def train_her(
 @dataclass
 class CycleResult:
     """What one cycle did: each update's losses (with ``reached_share``, the share of its
-    minibatch whose reward says "goal reached"), and per new episode its success and
-    whether its achieved goal moved ``MOVED_METRES`` or more."""
+    minibatch whose reward says "goal reached", and ``air_reached_share``, the share that
+    says so for a goal in the air), and per new episode its success, whether its achieved
+    goal moved ``MOVED_METRES`` or more and whether it was ever ``LIFTED_METRES`` up."""
 
     losses: list[dict[str, float]]
     success: list[float]
     achieved_moved: list[bool]
+    achieved_lifted: list[bool]
 
 
 def run_cycle(agent: GoalAgent, cfg: HERConfig, envs: Any, buffer: EpisodeBuffer, reward_fn: Any,
@@ -198,23 +202,29 @@ def run_cycle(agent: GoalAgent, cfg: HERConfig, envs: Any, buffer: EpisodeBuffer
                                      moved_share=cfg.moved_share)
         else:
             batch = sampler(buffer, cfg.batch_size, rng)
-        losses.append({**agent.learn(batch, terminal_step), "reached_share": float(np.mean(batch.reward == 0))})
+        reached = batch.reward == 0
+        losses.append({**agent.learn(batch, terminal_step), "reached_share": float(np.mean(reached)),
+                       "air_reached_share": float(np.mean(reached & buffer.in_the_air(batch.goal)))})
         if cfg.target_update_every and step % cfg.target_update_every == 0:
             agent.update_targets()  # polyak-averaged targets after every n-th step
     if not cfg.target_update_every:
         agent.update_targets()  # polyak-averaged targets, once per cycle (Figure 1.2)
     moved = buffer.travel[slots] >= MOVED_METRES
-    return CycleResult(losses, episodes["success"].tolist(), moved.tolist())
+    lifted = buffer.in_the_air(buffer.ag[slots]).any(axis=1)
+    return CycleResult(losses, episodes["success"].tolist(), moved.tolist(), lifted.tolist())
 
 
 def _epoch_row(epoch: int, env_steps: int, buffer: EpisodeBuffer, agent: GoalAgent, wall: float,
                train_success: list[float], test: dict[str, float], losses: list[dict[str, float]],
-               moved: list[bool]) -> dict[str, Any]:
+               moved: list[bool], lifted: list[bool]) -> dict[str, Any]:
     """One metrics.csv row. Besides success and losses, the diagnostics of a run that does not
     take off: ``achieved_moved`` (share of training episodes whose achieved goal, the object on
-    Push and PickAndPlace, moved ``MOVED_METRES``), ``reached_share`` (share of replayed
-    rewards that say "reached": the signal relabelling supplies) and ``q_std`` (spread of Q
-    over a minibatch: near 0, the critic tells no state from another)."""
+    Push and PickAndPlace, moved ``MOVED_METRES``), ``achieved_lifted`` (share whose achieved
+    goal was ``LIFTED_METRES`` above the lowest one stored at some step: the block in the air),
+    ``reached_share`` (share of replayed rewards that say "reached": the signal relabelling
+    supplies), ``air_reached_share`` (share that say "reached" for a goal in the air: the only
+    samples that teach a lift) and ``q_std`` (spread of Q over a minibatch: near 0, the critic
+    tells no state from another)."""
     row = {
         "epoch": epoch, "env_steps": env_steps, "episodes": buffer.episodes_seen,
         "updates": agent.ddpg.updates, "wall_time": round(wall, 2),
@@ -226,6 +236,8 @@ def _epoch_row(epoch: int, env_steps: int, buffer: EpisodeBuffer, agent: GoalAge
         "q_std": float(np.mean([x["q_std"] for x in losses])),
         "reached_share": float(np.mean([x["reached_share"] for x in losses])),
         "achieved_moved": float(np.mean(moved)),
+        "air_reached_share": float(np.mean([x["air_reached_share"] for x in losses])),
+        "achieved_lifted": float(np.mean(lifted)),
     }
     _check_finite({k: v for k, v in row.items() if isinstance(v, float)}, f"epoch {epoch}")
     return row

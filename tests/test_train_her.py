@@ -89,6 +89,7 @@ def test_metrics_carry_the_take_off_diagnostics(tmp_path):
     rows = train_her("FetchReach-v4", tiny(epochs=1), seed=0, run_dir=tmp_path, progress=False).metrics
     for row in rows + runs.read_metrics(tmp_path / runs.METRICS):
         assert 0 <= row["reached_share"] <= 1 and 0 <= row["achieved_moved"] <= 1 and row["q_std"] >= 0
+        assert 0 <= row["air_reached_share"] <= row["reached_share"] and 0 <= row["achieved_lifted"] <= 1
     # future relabelling gives r = 0 at least when j = t+1 was drawn: the share is never nil
     assert rows[0]["reached_share"] > 0 and rows[0]["achieved_moved"] == 1.0
 

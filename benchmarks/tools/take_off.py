@@ -5,8 +5,10 @@
 For each run directory (metrics.csv written by `her-lab train`): test success, the share of
 training episodes whose achieved goal (the object) moved 5 cm or more (``achieved_moved``),
 the share of replayed rewards that say "reached" (``reached_share``), the mean and spread of
-Q over the minibatches and the critic loss, in one figure of five panels, and a table of
-their means over epoch windows.
+Q over the minibatches, in one figure of five panels, and a table of their means over epoch
+windows. Runs that log them add two panels: the share of training episodes that lifted the
+object 5 cm (``achieved_lifted``) and the share of replayed rewards that say "reached" for a
+goal in the air (``air_reached_share``).
 """
 
 from __future__ import annotations
@@ -22,15 +24,22 @@ from her_lab.sweep import variant_and_seed
 
 PANELS = (("test_success", "test success (20 episodes)"), ("achieved_moved", "episodes that moved the object"),
           ("reached_share", "replayed rewards 'reached'"), ("mean_q", "mean Q"), ("q_std", "Q spread (std)"))
+AIR_PANELS = (("achieved_lifted", "episodes that lifted the object"),
+              ("air_reached_share", "'reached' for a goal in the air"))
 
 
-def windows(rows: list[dict], size: int) -> list[dict]:
-    """Means of each panel's column over consecutive windows of ``size`` epochs."""
+def windows(rows: list[dict], size: int, panels: tuple = PANELS) -> list[dict]:
+    """Means of each panel's column over consecutive windows of ``size`` epochs (epochs a
+    resumed run logged before the column existed are left out of its mean)."""
     out = []
     for start in range(0, len(rows), size):
         chunk = rows[start:start + size]
-        out.append({"epochs": f"{int(chunk[0]['epoch'])}-{int(chunk[-1]['epoch'])}",
-                    **{key: float(np.mean([r[key] for r in chunk])) for key, _ in PANELS if key in chunk[0]}})
+        row: dict = {"epochs": f"{int(chunk[0]['epoch'])}-{int(chunk[-1]['epoch'])}"}
+        for key, _ in panels:
+            values = [r[key] for r in chunk if key in r and np.isfinite(r[key])]
+            if values:
+                row[key] = float(np.mean(values))
+        out.append(row)
     return out
 
 
@@ -49,15 +58,18 @@ def main(argv: list[str] | None = None) -> int:
     variants = list(dict.fromkeys(variant_and_seed(run)[0] for run in args.runs))
     palette = plt.get_cmap("tab10" if len(variants) <= 10 else "tab20")
     styles = ("-", "--", ":", "-.")
-    fig, axes = plt.subplots(len(PANELS), 1, figsize=(9.6, 9.5), dpi=75, sharex=True, layout="constrained")
+    metrics = {run: read_metrics(run / METRICS) for run in args.runs}
+    logged = {key for rows in metrics.values() for key in rows[0]}
+    panels = PANELS + tuple(p for p in AIR_PANELS if p[0] in logged)
+    fig, axes = plt.subplots(len(panels), 1, figsize=(9.6, 1.9 * len(panels)), dpi=75, sharex=True, layout="constrained")
     table, seen = {}, {}
     for run in args.runs:
-        rows = read_metrics(run / METRICS)
-        table[run.name] = windows(rows, args.window)
+        rows = metrics[run]
+        table[run.name] = windows(rows, args.window, panels)
         variant = variant_and_seed(run)[0]
         seen[variant] = seen.get(variant, -1) + 1
         colour, style = palette(variants.index(variant) % palette.N), styles[seen[variant] % len(styles)]
-        for ax, (key, title) in zip(axes, PANELS, strict=True):
+        for ax, (key, title) in zip(axes, panels, strict=True):
             if key in rows[0]:
                 ax.plot([r["env_steps"] for r in rows], [r[key] for r in rows], color=colour, ls=style, lw=1.2,
                         label=run.name)
@@ -68,7 +80,7 @@ def main(argv: list[str] | None = None) -> int:
     args.out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(args.out)
     args.out.with_suffix(".json").write_text(json.dumps(table, indent=1) + "\n")
-    keys = [k for k, _ in PANELS]
+    keys = [k for k, _ in panels]
     print("run | epochs | " + " | ".join(keys))
     for name, rows in table.items():
         for row in rows:
