@@ -75,8 +75,8 @@ def goal_travel(ag: np.ndarray) -> np.ndarray:
 
 
 LIFTED_METRES = 0.05
-"""An achieved goal is "in the air" if it is this far above the lowest one stored: on the
-Fetch object tasks the block resting on the table, so a goal up there needs a grip and a lift."""
+"""A goal is "in the air" if it is this far above the height at which the object rests on the
+table: reaching it needs a grip and a lift (the Fetch success radius, as ``MOVED_METRES``)."""
 
 
 class EpisodeBuffer:
@@ -85,15 +85,17 @@ class EpisodeBuffer:
     Per episode: ``obs`` (T+1, obs_dim) and ``ag`` (T+1, goal_dim) hold s_0..s_T and the
     achieved goals ag_0..ag_T; ``g`` (T, goal_dim) and ``act`` (T, act_dim) hold the
     desired goal and action of each of the T transitions; ``travel`` (derived from ``ag``)
-    how far the achieved goal got from its start. ``floor`` is the lowest achieved-goal height
-    (z, the third coordinate) ever stored: on Push and PickAndPlace, the block's resting height
-    on the table; inf while empty or for goals of fewer than 3 coordinates.
+    how far the achieved goal got from its start. ``table_height`` is the height (z, the goal's
+    third coordinate) at which the object rests on the table (``envs.table_height``); None for a
+    task without an object, where nothing is "in the air".
     """
 
     KEYS = ("obs", "ag", "g", "act")
 
-    def __init__(self, obs_dim: int, goal_dim: int, act_dim: int, horizon: int, capacity_transitions: int):
+    def __init__(self, obs_dim: int, goal_dim: int, act_dim: int, horizon: int, capacity_transitions: int,
+                 table_height: float | None = None):
         self.horizon = horizon
+        self.table_height = table_height
         self.max_episodes = max(1, capacity_transitions // horizon)
         n, T = self.max_episodes, horizon
         self.obs = np.zeros((n, T + 1, obs_dim), dtype=np.float32)
@@ -101,7 +103,6 @@ class EpisodeBuffer:
         self.g = np.zeros((n, T, goal_dim), dtype=np.float32)
         self.act = np.zeros((n, T, act_dim), dtype=np.float32)
         self.travel = np.zeros(n, dtype=np.float32)
-        self.floor = float("inf")
         self.ptr = 0
         self.n_episodes = 0
         self.episodes_seen = 0
@@ -115,10 +116,10 @@ class EpisodeBuffer:
         return np.flatnonzero(self.travel[:self.n_episodes] >= MOVED_METRES)
 
     def in_the_air(self, goals: np.ndarray) -> np.ndarray:
-        """Which goals (..., goal_dim) are ``LIFTED_METRES`` or more above ``floor``."""
-        if goals.shape[-1] < 3:
+        """Which goals (..., goal_dim) are ``LIFTED_METRES`` or more above ``table_height``."""
+        if self.table_height is None:
             return np.zeros(goals.shape[:-1], dtype=bool)
-        return goals[..., 2] >= self.floor + LIFTED_METRES
+        return goals[..., 2] >= self.table_height + LIFTED_METRES
 
     def store(self, episodes: dict[str, np.ndarray]) -> np.ndarray:
         """Add a batch of E episodes (arrays with a leading axis E); returns their slots."""
@@ -129,8 +130,6 @@ class EpisodeBuffer:
         for key in self.KEYS:
             getattr(self, key)[slots] = episodes[key]
         self.travel[slots] = goal_travel(self.ag[slots])
-        if self.ag.shape[-1] >= 3:
-            self.floor = min(self.floor, float(self.ag[slots, :, 2].min()))
         self.ptr = int((self.ptr + e) % self.max_episodes)
         self.n_episodes = min(self.n_episodes + e, self.max_episodes)
         self.episodes_seen += e
@@ -149,6 +148,5 @@ class EpisodeBuffer:
         for key in self.KEYS:
             getattr(self, key)[:n] = state[key]
         self.travel[:n] = goal_travel(self.ag[:n])
-        self.floor = float(self.ag[:n, :, 2].min()) if n and self.ag.shape[-1] >= 3 else float("inf")
         self.n_episodes, self.ptr = n, int(state["ptr"])
         self.episodes_seen = int(state.get("episodes_seen", n))

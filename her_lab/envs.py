@@ -228,6 +228,13 @@ def make_vector_env(
     return GoalEnvPool(fns, workers, context="fork")
 
 
+def table_height(env: gym.Env) -> float | None:
+    """The height (z) at which a Fetch task's object rests on the table (its ``height_offset``,
+    set when the env is built); None for a task without an object, such as Reach."""
+    base = env.unwrapped
+    return float(base.height_offset) if getattr(base, "has_object", False) else None
+
+
 def env_dims(env: gym.Env) -> dict[str, int]:
     """obs_dim, goal_dim, act_dim and horizon T of a goal env."""
     space = env.observation_space

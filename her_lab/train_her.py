@@ -26,7 +26,7 @@ from her_lab import runs
 from her_lab.agents import goal_agent_for
 from her_lab.buffers import MOVED_METRES, EpisodeBuffer
 from her_lab.config import HERConfig, config_from_dict, config_to_dict
-from her_lab.envs import make_vector_env
+from her_lab.envs import make_env, make_vector_env, table_height
 from her_lab.goal_agent import GoalAgent, one_torch_thread
 from her_lab.her import HERBatch, sample_her_batch
 from her_lab.plots import plot_run_curve
@@ -77,7 +77,10 @@ def train_her(
     rng = np.random.default_rng(seed)
     agent, dims, reward_fn = goal_agent_for(cfg, env_id, device)
     T = dims["horizon"]
-    buffer = EpisodeBuffer(dims["obs_dim"], dims["goal_dim"], dims["act_dim"], T, cfg.buffer_size)
+    probe = make_env(env_id)
+    buffer = EpisodeBuffer(dims["obs_dim"], dims["goal_dim"], dims["act_dim"], T, cfg.buffer_size,
+                           table_height(probe))  # where the block rests: what "in the air" is measured from
+    probe.close()
     metrics: list[dict[str, Any]] = []
     start_epoch, env_steps, wall_offset = 0, 0, 0.0
 
@@ -220,7 +223,7 @@ def _epoch_row(epoch: int, env_steps: int, buffer: EpisodeBuffer, agent: GoalAge
     """One metrics.csv row. Besides success and losses, the diagnostics of a run that does not
     take off: ``achieved_moved`` (share of training episodes whose achieved goal, the object on
     Push and PickAndPlace, moved ``MOVED_METRES``), ``achieved_lifted`` (share whose achieved
-    goal was ``LIFTED_METRES`` above the lowest one stored at some step: the block in the air),
+    goal was ``LIFTED_METRES`` above the table at some step: the block in the air),
     ``reached_share`` (share of replayed rewards that say "reached": the signal relabelling
     supplies), ``air_reached_share`` (share that say "reached" for a goal in the air: the only
     samples that teach a lift) and ``q_std`` (spread of Q over a minibatch: near 0, the critic

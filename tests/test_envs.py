@@ -252,3 +252,17 @@ def test_acting_runs_on_one_torch_thread_and_restores_the_count():
         assert torch.get_num_threads() == 2
     finally:
         torch.set_num_threads(before)
+
+
+def test_table_height_is_where_the_block_rests():
+    """PickAndPlace's block starts on the table at its height_offset; Reach has no object."""
+    from her_lab.envs import table_height
+    env = make_env("FetchPickAndPlace-v4")
+    try:
+        obs, _ = env.reset(seed=0)
+        assert table_height(env) == pytest.approx(obs["achieved_goal"][2], abs=1e-3)
+    finally:
+        env.close()
+    reach = make_env("FetchReach-v4")
+    assert table_height(reach) is None
+    reach.close()
