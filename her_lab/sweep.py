@@ -63,8 +63,8 @@ VARIANTS: dict[str, list[str]] = {
                             "--set", "critic_weight_decay=0"],
     "report+gamma-0.98": [*_REPORT, "--set", "gamma=0.98"],
     "report+large-batches": [*_REPORT, "--set", "batch_size=2048"],
-    # two of her_lab's ingredients that only work together (notebook 4): grasped starts put the
-    # block in the air, and only `future` turns those moments into goals
+    # two of her_lab's ingredients that notebook 4's counts pair: grasped starts put the block in
+    # the air, and `future` turns far more of those moments into goals than `final` does
     "report+grasped-starts+future": [*_REPORT, "--set", "grasped_start_prob=0.5", "--strategy", "future", "--k", "4"],
 }
 
