@@ -441,6 +441,7 @@ def _follow_run(args: argparse.Namespace, run_dir: Path) -> int:
     import torch
 
     from her_lab.envs import is_goal_env_id
+    from her_lab.runs import CHECKPOINT, CONFIG
     from her_lab.viewer import ReplayViewer
     from her_lab.viewer.follow import RunFollower, check_run_dir, replay_epoch
 
@@ -449,14 +450,14 @@ def _follow_run(args: argparse.Namespace, run_dir: Path) -> int:
     except ValueError as err:
         raise UsageError(str(err)) from None
     if args.export_html or args.export_video:
-        raise UsageError(f"--export-html and --export-video replay one agent: give {run_dir / 'checkpoint.pt'}")
-    config = run_dir / "config.json"
+        raise UsageError(f"--export-html and --export-video replay one agent: give {run_dir / CHECKPOINT}")
+    config = run_dir / CONFIG
     env_id = json.loads(config.read_text()).get("env_id") if config.exists() else None
     if env_id is not None and not is_goal_env_id(env_id):
         raise UsageError(f"{run_dir} is a {env_id} run; the viewer replays Fetch (goal env) agents only")
     os.nice(10)  # the training run comes first on the cores
     torch.set_num_threads(1)
-    checkpoint = run_dir / "checkpoint.pt"
+    checkpoint = run_dir / CHECKPOINT
     if not checkpoint.exists():
         print(f"her_lab viewer: waiting for {checkpoint} (written at the end of the run's first epoch)", flush=True)
         while not checkpoint.exists():
