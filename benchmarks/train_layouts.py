@@ -6,7 +6,7 @@
 A layout WxT is ``--set workers=W --set torch_threads=T``: W processes stepping envs (this
 one included) and T torch threads for the updates. The runs alternate between layouts
 (A B A B ...) so that a change in the machine's speed hits every layout alike. Reported per
-layout: the median over the repeats of the command's wall-clock time (start-up included)
+layout: the median (and min-max) over the repeats of the command's wall-clock time (start-up included)
 and of the training clock (metrics.csv's last ``wall_time``), their ratio to the first
 layout's, and the final test success of each run (the same seed learns the same task in
 every layout; a layout that changed what is learned would show here). Each run's training
@@ -19,13 +19,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import statistics
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
+from benchmarks.common import spread
 from her_lab import runs
 
 
@@ -66,21 +66,26 @@ def main(argv: list[str] | None = None) -> int:
             for seed in args.seeds:
                 for layout in args.layouts:
                     found[layout].append(time_run(args.env_id, seed, layout, Path(tmp) / f"run-{r}", extra))
-    medians = {layout: {k: statistics.median(x[k] for x in rows) for k in ("wall_s", "train_s")}
+    spreads = {layout: {k: spread([x[k] for x in rows]) for k in ("wall_s", "train_s")}
                for layout, rows in found.items()}
+    medians = {layout: {k: s["median"] for k, s in by_key.items()} for layout, by_key in spreads.items()}
     first = medians[args.layouts[0]]
     seeds = " ".join(map(str, args.seeds))
     print(f"{args.env_id}, seeds {seeds}, {args.repeats * len(args.seeds)} runs per layout (median; ratio to "
           f"{args.layouts[0][0]}x{args.layouts[0][1]})")
-    print(f"{'workers x threads':>18} {'command s':>10} {'ratio':>6} {'training s':>11} {'ratio':>6}  final test success")
+    print(f"{'workers x threads':>18} {'command s':>10} {'(min-max)':>13} {'ratio':>6} {'training s':>11} "
+          f"{'(min-max)':>13} {'ratio':>6}  final test success")
     for layout, m in medians.items():
         successes = " ".join(f"{x['test_success']:.2f}" for x in found[layout])
-        print(f"{layout[0]:>8} x {layout[1]:<7} {m['wall_s']:>10.1f} {m['wall_s'] / first['wall_s']:>6.2f} "
-              f"{m['train_s']:>11.1f} {m['train_s'] / first['train_s']:>6.2f}  {successes}")
+        wall, train = spreads[layout]["wall_s"], spreads[layout]["train_s"]
+        print(f"{layout[0]:>8} x {layout[1]:<7} {m['wall_s']:>10.1f} {wall['min']:>6.1f}-{wall['max']:<6.1f} "
+              f"{m['wall_s'] / first['wall_s']:>6.2f} {m['train_s']:>11.1f} {train['min']:>6.1f}-{train['max']:<6.1f} "
+              f"{m['train_s'] / first['train_s']:>6.2f}  {successes}")
     if args.out is not None:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         report = {"env_id": args.env_id, "seeds": args.seeds, "repeats": args.repeats, "extra_args": extra,
-                  "layouts": {f"{w}x{t}": {"runs": found[(w, t)], "median": medians[(w, t)]}
+                  "layouts": {f"{w}x{t}": {"runs": found[(w, t)], "median": medians[(w, t)],
+                                           "spread": spreads[(w, t)]}
                               for w, t in args.layouts}}
         args.out.write_text(json.dumps(report, indent=2) + "\n")
     return 0

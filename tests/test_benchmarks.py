@@ -174,6 +174,8 @@ def test_train_layouts_smoke(tmp_path):
         (row,) = layout["runs"]
         assert row["wall_s"] > row["train_s"] > 0 and 0.0 <= row["test_success"] <= 1.0
         assert row["seed"] == 0 and row["epoch_wall_s"] == [row["train_s"]]
+        assert layout["spread"]["train_s"] == {"median": row["train_s"], "min": row["train_s"],
+                                               "max": row["train_s"], "n": 1}
     assert data["extra_args"] == ["--epochs", "1", "--cycles", "1", "--set", "n_batches=2"]
 
 
