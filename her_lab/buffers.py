@@ -79,23 +79,33 @@ LIFTED_METRES = 0.05
 table: reaching it needs a grip and a lift (the Fetch success radius, as ``MOVED_METRES``)."""
 
 
+def in_the_air(goals: np.ndarray, rest_height: float | None) -> np.ndarray:
+    """Which goals (..., goal_dim, z third) are ``LIFTED_METRES`` or more above ``rest_height``,
+    the object's height at rest on the table (``envs.object_rest_height``); none if it is None."""
+    if rest_height is None:
+        return np.zeros(np.shape(goals)[:-1], dtype=bool)
+    return np.asarray(goals)[..., 2] >= rest_height + LIFTED_METRES
+
+
 class EpisodeBuffer:
     """Whole episodes of a goal env, ring-buffered; capacity counted in transitions.
 
     Per episode: ``obs`` (T+1, obs_dim) and ``ag`` (T+1, goal_dim) hold s_0..s_T and the
     achieved goals ag_0..ag_T; ``g`` (T, goal_dim) and ``act`` (T, act_dim) hold the
     desired goal and action of each of the T transitions; ``travel`` (derived from ``ag``)
-    how far the achieved goal got from its start. ``table_height`` is the height (z, the goal's
-    third coordinate) at which the object rests on the table (``envs.table_height``); None for a
-    task without an object, where nothing is "in the air".
+    how far the achieved goal got from its start. ``rest_height`` is the height (z, the goal's
+    third coordinate) of the object at rest on the table (``envs.object_rest_height``); None for
+    a task without an object, where nothing is "in the air".
     """
 
     KEYS = ("obs", "ag", "g", "act")
 
     def __init__(self, obs_dim: int, goal_dim: int, act_dim: int, horizon: int, capacity_transitions: int,
-                 table_height: float | None = None):
+                 rest_height: float | None = None):
+        if rest_height is not None and goal_dim < 3:
+            raise ValueError(f"a rest height needs goals with a height (x, y, z); these have {goal_dim} coordinates")
         self.horizon = horizon
-        self.table_height = table_height
+        self.rest_height = rest_height
         self.max_episodes = max(1, capacity_transitions // horizon)
         n, T = self.max_episodes, horizon
         self.obs = np.zeros((n, T + 1, obs_dim), dtype=np.float32)
@@ -116,10 +126,8 @@ class EpisodeBuffer:
         return np.flatnonzero(self.travel[:self.n_episodes] >= MOVED_METRES)
 
     def in_the_air(self, goals: np.ndarray) -> np.ndarray:
-        """Which goals (..., goal_dim) are ``LIFTED_METRES`` or more above ``table_height``."""
-        if self.table_height is None:
-            return np.zeros(goals.shape[:-1], dtype=bool)
-        return goals[..., 2] >= self.table_height + LIFTED_METRES
+        """``in_the_air`` with this buffer's ``rest_height``."""
+        return in_the_air(goals, self.rest_height)
 
     def store(self, episodes: dict[str, np.ndarray]) -> np.ndarray:
         """Add a batch of E episodes (arrays with a leading axis E); returns their slots."""

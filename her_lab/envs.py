@@ -228,9 +228,9 @@ def make_vector_env(
     return GoalEnvPool(fns, workers, context="fork")
 
 
-def table_height(env: gym.Env) -> float | None:
-    """The height (z) at which a Fetch task's object rests on the table (its ``height_offset``,
-    set when the env is built); None for a task without an object, such as Reach."""
+def object_rest_height(env: gym.Env) -> float | None:
+    """The height (z) of a Fetch task's object, its centre, at rest on the table (its
+    ``height_offset``, set when the env is built); None for a task without an object (Reach)."""
     base = env.unwrapped
     return float(base.height_offset) if getattr(base, "has_object", False) else None
 

@@ -14,6 +14,7 @@ import json
 import sys
 import time
 from collections.abc import Callable
+from contextlib import closing
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -26,7 +27,7 @@ from her_lab import runs
 from her_lab.agents import goal_agent_for
 from her_lab.buffers import MOVED_METRES, EpisodeBuffer
 from her_lab.config import HERConfig, config_from_dict, config_to_dict
-from her_lab.envs import make_env, make_vector_env, table_height
+from her_lab.envs import make_env, make_vector_env, object_rest_height
 from her_lab.goal_agent import GoalAgent, one_torch_thread
 from her_lab.her import HERBatch, sample_her_batch
 from her_lab.plots import plot_run_curve
@@ -77,10 +78,9 @@ def train_her(
     rng = np.random.default_rng(seed)
     agent, dims, reward_fn = goal_agent_for(cfg, env_id, device)
     T = dims["horizon"]
-    probe = make_env(env_id)
-    buffer = EpisodeBuffer(dims["obs_dim"], dims["goal_dim"], dims["act_dim"], T, cfg.buffer_size,
-                           table_height(probe))  # where the block rests: what "in the air" is measured from
-    probe.close()
+    with closing(make_env(env_id)) as probe:
+        rest_height = object_rest_height(probe)  # where the block rests: what "in the air" is measured from
+    buffer = EpisodeBuffer(dims["obs_dim"], dims["goal_dim"], dims["act_dim"], T, cfg.buffer_size, rest_height)
     metrics: list[dict[str, Any]] = []
     start_epoch, env_steps, wall_offset = 0, 0, 0.0
 
@@ -171,7 +171,8 @@ class CycleResult:
     """What one cycle did: each update's losses (with ``reached_share``, the share of its
     minibatch whose reward says "goal reached", and ``air_reached_share``, the share that
     says so for a goal in the air), and per new episode its success, whether its achieved
-    goal moved ``MOVED_METRES`` or more and whether it was ever ``LIFTED_METRES`` up."""
+    goal moved ``MOVED_METRES`` or more and whether it was ever in the air (``buffers.in_the_air``;
+    an episode that starts with the block grasped counts, its first steps are in the air)."""
 
     losses: list[dict[str, float]]
     success: list[float]
@@ -205,9 +206,7 @@ def run_cycle(agent: GoalAgent, cfg: HERConfig, envs: Any, buffer: EpisodeBuffer
                                      moved_share=cfg.moved_share)
         else:
             batch = sampler(buffer, cfg.batch_size, rng)
-        reached = batch.reward == 0
-        losses.append({**agent.learn(batch, terminal_step), "reached_share": float(np.mean(reached)),
-                       "air_reached_share": float(np.mean(reached & buffer.in_the_air(batch.goal)))})
+        losses.append({**agent.learn(batch, terminal_step), **replay_shares(batch, buffer)})
         if cfg.target_update_every and step % cfg.target_update_every == 0:
             agent.update_targets()  # polyak-averaged targets after every n-th step
     if not cfg.target_update_every:
@@ -217,13 +216,21 @@ def run_cycle(agent: GoalAgent, cfg: HERConfig, envs: Any, buffer: EpisodeBuffer
     return CycleResult(losses, episodes["success"].tolist(), moved.tolist(), lifted.tolist())
 
 
+def replay_shares(batch: HERBatch, buffer: EpisodeBuffer) -> dict[str, float]:
+    """What a minibatch's relabelled rewards say: the share that say "reached" (r = 0) and the
+    share that say so for a goal in the air, the only samples that reward a lift."""
+    reached = np.asarray(batch.reward).reshape(-1) == 0
+    air = buffer.in_the_air(np.asarray(batch.goal).reshape(len(reached), -1))
+    return {"reached_share": float(np.mean(reached)), "air_reached_share": float(np.mean(reached & air))}
+
+
 def _epoch_row(epoch: int, env_steps: int, buffer: EpisodeBuffer, agent: GoalAgent, wall: float,
                train_success: list[float], test: dict[str, float], losses: list[dict[str, float]],
                moved: list[bool], lifted: list[bool]) -> dict[str, Any]:
     """One metrics.csv row. Besides success and losses, the diagnostics of a run that does not
     take off: ``achieved_moved`` (share of training episodes whose achieved goal, the object on
     Push and PickAndPlace, moved ``MOVED_METRES``), ``achieved_lifted`` (share whose achieved
-    goal was ``LIFTED_METRES`` above the table at some step: the block in the air),
+    goal was in the air at some step, grasped starts included),
     ``reached_share`` (share of replayed rewards that say "reached": the signal relabelling
     supplies), ``air_reached_share`` (share that say "reached" for a goal in the air: the only
     samples that teach a lift) and ``q_std`` (spread of Q over a minibatch: near 0, the critic

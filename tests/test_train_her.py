@@ -296,3 +296,34 @@ def test_a_sampler_passed_to_train_her_draws_every_minibatch():
     cfg = tiny(epochs=1)
     train_her("FetchReach-v4", cfg, seed=0, progress=False, sampler=recording_sampler)
     assert calls == [cfg.batch_size] * (cfg.cycles * cfg.n_batches)  # the updates' batches, not the normaliser's
+
+
+def test_replay_shares_count_reached_goals_and_those_in_the_air():
+    """Of 4 samples, 3 say "reached" and 1 of those has its goal 5+ cm above the rest height;
+    a (B, 1) reward from a learner's sampler counts the same as a (B,) one."""
+    from her_lab.her import HERBatch
+    from her_lab.train_her import replay_shares
+    buffer = EpisodeBuffer(2, 3, 1, horizon=4, capacity_transitions=40, rest_height=0.42)
+    goal = np.array([[1.0, 0.8, 0.42], [1.0, 0.8, 0.60], [1.0, 0.8, 0.60], [1.0, 0.8, 0.43]], dtype=np.float32)
+    reward = np.array([0.0, 0.0, -1.0, 0.0], dtype=np.float32)
+    zeros = np.zeros((4, 2), dtype=np.float32)
+    for r in (reward, reward[:, None]):
+        batch = HERBatch(obs=zeros, act=zeros[:, :1], goal=goal, next_obs=zeros, next_ag=goal, reward=r,
+                         episode=np.zeros(4, int), t=np.zeros(4, int), relabelled=np.ones(4, bool),
+                         goal_episode=np.zeros(4, int), goal_step=np.zeros(4, int))
+        assert replay_shares(batch, buffer) == {"reached_share": 0.75, "air_reached_share": 0.25}
+    no_object = EpisodeBuffer(2, 3, 1, horizon=4, capacity_transitions=40)
+    assert replay_shares(batch, no_object)["air_reached_share"] == 0.0
+
+
+def test_metrics_of_a_run_resumed_onto_new_columns_read_as_nan(tmp_path):
+    """Epochs logged before a column existed come back NaN, and take_off's window means skip them."""
+    from benchmarks.tools.take_off import AIR_PANELS, PANELS, windows
+    rows = [{"epoch": 1, "env_steps": 8, "test_success": 0.1},
+            {"epoch": 2, "env_steps": 16, "test_success": 0.3, "air_reached_share": 0.02}]
+    runs.write_metrics(rows, tmp_path / runs.METRICS)
+    back = runs.read_metrics(tmp_path / runs.METRICS)
+    assert np.isnan(back[0]["air_reached_share"]) and back[1]["air_reached_share"] == 0.02
+    (window,) = windows(back, 2, PANELS + AIR_PANELS)
+    assert window["test_success"] == pytest.approx(0.2) and window["air_reached_share"] == pytest.approx(0.02)
+    assert "achieved_lifted" not in window  # never logged: no mean at all
