@@ -257,14 +257,11 @@ def test_acting_runs_on_one_torch_thread_and_restores_the_count():
 def test_object_rest_height_is_where_the_block_starts():
     """PickAndPlace's block starts at rest on the table, at its height_offset; Reach has no object."""
     from her_lab.envs import object_rest_height
-    for env_id, expected in (("FetchPickAndPlace-v4", "block"), ("FetchReach-v4", None)):
-        env = make_env(env_id)
-        try:
-            obs, _ = env.reset(seed=0)
-            height = object_rest_height(env)
-            if expected is None:
-                assert height is None
-            else:
-                assert height == pytest.approx(obs["achieved_goal"][2], abs=1e-3)
-        finally:
-            env.close()
+    env, reach = make_env("FetchPickAndPlace-v4"), make_env("FetchReach-v4")
+    try:
+        obs, _ = env.reset(seed=0)
+        assert object_rest_height(env) == pytest.approx(obs["achieved_goal"][2], abs=1e-3)
+        assert object_rest_height(reach) is None
+    finally:
+        env.close()
+        reach.close()
