@@ -241,16 +241,19 @@ DDPG_PRESETS: dict[str, DDPGConfig] = {
     ),
 }
 
-# The report's section 1.3 numbers for HER (and the HER paper's).
+# The HER paper's appendix A (the report's section 1.3 quotes its loop): 200 epochs of 50
+# cycles of 16 episodes and 40 updates of batch 128, polyak 0.95, 3x64 networks, a random
+# action in 20% of the steps, otherwise Gaussian noise of 5% of the action range (0.1 of
+# the bound).
 _PAPER_HER = HERConfig(batch_size=128, cycles=50, episodes_per_cycle=16, n_batches=40, polyak=0.95, epochs=200,
-                       workers=2)
+                       workers=2, hidden_sizes=(64, 64, 64), random_eps=0.2, noise_eps=0.1)
 HER_PRESETS: dict[str, HERConfig] = {
     "paper": _PAPER_HER,
     # OpenAI baselines' her defaults (one worker's share).
     "baselines": HERConfig(),
     # The report's recipe, read literally, at her_lab's budget (70 epochs of 10 cycles of
     # 16 episodes: 560k steps, her_lab's PickAndPlace test schedule). From the report: its
-    # HER loop (the "paper" preset: 16 episodes and 40 updates of batch 128 per cycle,
+    # HER loop (the "paper" preset's: 16 episodes and 40 updates of batch 128 per cycle,
     # targets updated once per cycle with 0.95, Adam 1e-3, a 1e6 buffer), the `final`
     # strategy with one extra goal (k = 1: half of the samples relabelled with ag_T), and
     # its DDPG section's networks (400-300, the action at the critic's second layer, critic
@@ -264,6 +267,7 @@ HER_PRESETS: dict[str, HERConfig] = {
         networks="paper", hidden_sizes=(400, 300), critic_weight_decay=1e-2, gamma=0.99,  # its DDPG section
         strategy=GoalStrategy.FINAL, k=1,  # "the chosen goal is the final one of each episode"
         normalize=False, terminal_on_timeout=True, clip_return=False, random_eps=0.0, action_l2=0.0,  # assumed
+        noise_eps=0.2,  # assumed
     ),
 }
 

@@ -22,6 +22,8 @@ def test_her_presets():
     paper = her_preset("FetchPush-v4", "paper")
     assert (paper.cycles, paper.episodes_per_cycle, paper.n_batches, paper.batch_size) == (50, 16, 40, 128)
     assert (paper.polyak, paper.actor_lr, paper.buffer_size) == (0.95, 1e-3, 1_000_000)
+    # the HER paper's appendix A: 3x64 networks, 20% random actions, noise of 5% of the range [-1, 1]
+    assert (paper.hidden_sizes, paper.random_eps, paper.noise_eps) == ((64, 64, 64), 0.2, 0.1)
     base = her_preset("FetchPush-v4", "baselines")
     assert base.hidden_sizes == (256, 256, 256) and base.batch_size == 256 and base.k == 4
     assert (base.gamma, base.action_l2, base.random_eps, base.noise_eps) == (0.98, 1.0, 0.3, 0.2)
@@ -106,6 +108,17 @@ def test_report_preset_is_the_report_read_literally():
     assert agent.ddpg.critic.fc2.in_features == 400 + 4  # the action joins at the second layer
     assert agent.ddpg.critic_opt.param_groups[0]["weight_decay"] == 1e-2
     assert agent.ddpg.target_clip is None
+
+
+def test_report_preset_is_what_the_shipped_report_runs_trained_with():
+    """The 560k-step runs under assets/ablations/ were made with this preset: it must not drift
+    from the config the first of them recorded (apart from the run's layout, workers and
+    threads; fields added since, such as fetch_lookups, are not in that record)."""
+    recorded = json.loads((ROOT / "assets/ablations/FetchPickAndPlace-v4/report-seed0/config.json").read_text())
+    assert recorded["command"].startswith("her-lab train FetchPickAndPlace-v4 --preset report ")
+    now = config_to_dict(her_preset("FetchPickAndPlace-v4", "report"))
+    fields = set(recorded["config"]) - {"workers", "torch_threads"}
+    assert {k: now[k] for k in fields} == {k: recorded["config"][k] for k in fields}
 
 
 def test_paper_networks_need_two_hidden_layers():
