@@ -1,5 +1,6 @@
 """What final agents do on the same test goals: saturated actions, whether the gripper's path
-depends on the goal, how often the object moves (her_lab.diagnostics.policy_report).
+depends on the goal, how often the object moves, and, for a task with an object, success on
+the goals in the air and on the table apart (her_lab.diagnostics.policy_report).
 
     python -m benchmarks.final_actions assets/ablations/FetchPickAndPlace-v4/report*-seed*/checkpoint.pt \
         assets/checkpoints/FetchPickAndPlace-v4.pt --out assets/ablations/FetchPickAndPlace-v4/final_actions.json
@@ -21,7 +22,17 @@ from pathlib import Path
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 from her_lab.diagnostics import policy_report  # noqa: E402
+from her_lab.envs import make_env, object_rest_height  # noqa: E402
 from her_lab.record import record_episodes  # noqa: E402
+
+
+def rest_height_of(env_id: str) -> float | None:
+    """The object's height at rest on the table in ``env_id`` (None without an object)."""
+    env = make_env(env_id)
+    try:
+        return object_rest_height(env)
+    finally:
+        env.close()
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -39,12 +50,20 @@ def main(argv: list[str] | None = None) -> int:
             parser.error(f"{args.out} was recorded on {earlier['episodes']} episodes of seed {earlier['seed']}; "
                          f"give --episodes {earlier['episodes']} --seed {earlier['seed']} or another --out")
         reports = earlier["runs"]
+    rest_heights: dict[str, float | None] = {}
     for path in args.checkpoints:
         name = path.parent.name if path.name == "checkpoint.pt" else path.stem
-        reports[name] = policy_report(record_episodes(path, episodes=args.episodes, seed=args.seed))
-        r = reports[name]
+        recording = record_episodes(path, episodes=args.episodes, seed=args.seed)
+        if recording.env_id not in rest_heights:
+            rest_heights[recording.env_id] = rest_height_of(recording.env_id)
+        reports[name] = r = policy_report(recording, rest_height=rest_heights[recording.env_id])
+        by_height = ""
+        if "air_goals" in r:
+            fmt = lambda x: "-" if x is None else f"{x:.2f}"  # noqa: E731
+            by_height = (f" (goals in the air {fmt(r['success_air'])} of {r['air_goals']}, "
+                         f"on the table {fmt(r['success_table'])})")
         print(f"{name:>28}: saturated {r['saturated_share']:.2f}, gripper end spread {r['goal_spread_m']:.3f} m, "
-              f"object moved in {r['object_moved']}/{r['episodes']}, success {r['success_rate']:.2f}")
+              f"object moved in {r['object_moved']}/{r['episodes']}, success {r['success_rate']:.2f}{by_height}")
     args.out.write_text(json.dumps({"episodes": args.episodes, "seed": args.seed, "runs": reports}, indent=1) + "\n")
     return 0
 

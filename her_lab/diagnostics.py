@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from her_lab.buffers import MOVED_METRES, goal_travel
+from her_lab.buffers import MOVED_METRES, goal_travel, in_the_air
 from her_lab.record import Recording
 
 SATURATED = 0.99
@@ -30,16 +30,32 @@ def goal_spread(recording: Recording) -> float:
     return float(recording.grip_pos[:, -1].std(axis=0).mean())
 
 
-def policy_report(recording: Recording) -> dict[str, Any]:
-    """Saturation, goal spread, episodes that moved the object, and success, of one recording."""
-    travel = goal_travel(recording.achieved_goal)
+def success_by_goal_height(recording: Recording, rest_height: float) -> dict[str, Any]:
+    """Success on the goals in the air (``buffers.in_the_air``: a grip and a lift needed) and on
+    the others, apart: an agent that only pushes can score at most the share on the table."""
+    air = in_the_air(recording.desired_goal[:, 0], rest_height)
+    success = np.asarray(recording.final_success, dtype=float)
     return {
+        "air_goals": int(air.sum()),
+        "success_air": float(success[air].mean()) if air.any() else None,
+        "success_table": float(success[~air].mean()) if (~air).any() else None,
+    }
+
+
+def policy_report(recording: Recording, rest_height: float | None = None) -> dict[str, Any]:
+    """Saturation, goal spread, episodes that moved the object, and success, of one recording;
+    with the object's ``rest_height`` (``envs.object_rest_height``) also success by goal height."""
+    travel = goal_travel(recording.achieved_goal)
+    report = {
         "episodes": int(recording.n_episodes),
         "saturated_share": saturated_share(recording.actions),
         "goal_spread_m": goal_spread(recording),
         "object_moved": int((travel >= MOVED_METRES).sum()),
         "success_rate": float(np.mean(recording.final_success)),
     }
+    if rest_height is not None:
+        report.update(success_by_goal_height(recording, rest_height))
+    return report
 
 
-__all__ = ["SATURATED", "saturated_share", "goal_spread", "policy_report"]
+__all__ = ["SATURATED", "saturated_share", "goal_spread", "success_by_goal_height", "policy_report"]

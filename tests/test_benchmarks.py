@@ -202,6 +202,18 @@ def test_final_actions_update_adds_agents_and_keeps_the_earlier_ones(tmp_path):
     assert set(json.loads(out.read_text())["runs"]) == {"FetchReach-v4", "later"}
 
 
+def test_final_actions_splits_pick_and_place_success_by_goal_height(tmp_path):
+    ckpt = ROOT / "assets" / "checkpoints" / "FetchPickAndPlace-v4.pt"
+    out = tmp_path / "actions.json"
+    proc = run("benchmarks.final_actions", str(ckpt), "--episodes", "6", "--seed", "0", "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    r = json.loads(out.read_text())["runs"]["FetchPickAndPlace-v4"]
+    assert 0 < r["air_goals"] < 6  # eval seed 0's first six goals: some in the air, some not
+    weighted = (r["success_air"] * r["air_goals"] + r["success_table"] * (6 - r["air_goals"])) / 6
+    assert weighted == pytest.approx(r["success_rate"])
+    assert "goals in the air" in proc.stdout
+
+
 def test_stable_from_is_the_first_epoch_after_the_last_dip():
     from benchmarks.epoch_evals import stable_from
 

@@ -39,3 +39,24 @@ def test_a_goal_seeking_policy_is_neither():
     assert goal_spread(rec) > 0.02  # four goals, four end points
     assert report["success_rate"] == 1.0
     assert report["object_moved"] == 4  # FetchReach's achieved goal is the gripper itself
+
+
+def test_success_by_goal_height_splits_the_air_goals_from_the_table_ones():
+    """A policy that never lifts the block cannot reach a goal 5 cm or more above its rest
+    height: its successes, if any, are all on the table."""
+    from her_lab.buffers import in_the_air
+    from her_lab.envs import make_env, object_rest_height
+
+    still = _Scripted(lambda o, g: np.zeros((len(o), 4), dtype=np.float32))
+    rec = record_episodes(still, "FetchPickAndPlace-v4", episodes=12, seed=0)
+    env = make_env("FetchPickAndPlace-v4")
+    rest = object_rest_height(env)
+    env.close()
+    report = policy_report(rec, rest_height=rest)
+    air = in_the_air(rec.desired_goal[:, 0], rest)
+    assert 0 < report["air_goals"] == air.sum() < 12  # this seed's goals are on both sides
+    assert report["success_air"] == 0.0
+    table = np.asarray(rec.final_success, dtype=float)[~air].mean()
+    assert report["success_table"] == pytest.approx(table)
+    assert report["success_rate"] == pytest.approx((report["success_table"] * (12 - air.sum())) / 12)
+    assert "air_goals" not in policy_report(rec)  # no rest height, no split
