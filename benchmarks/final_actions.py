@@ -26,11 +26,12 @@ from her_lab.envs import make_env, object_rest_height  # noqa: E402
 from her_lab.record import record_episodes  # noqa: E402
 
 
-def rest_height_of(env_id: str) -> float | None:
-    """The object's height at rest on the table in ``env_id`` (None without an object)."""
+def air_goals_rest_height(env_id: str) -> float | None:
+    """The object's height at rest on the table in ``env_id`` if the task sets goals in the air
+    (PickAndPlace), else None (Reach has no object, Push's goals are all on the table)."""
     env = make_env(env_id)
     try:
-        return object_rest_height(env)
+        return object_rest_height(env) if getattr(env.unwrapped, "target_in_the_air", False) else None
     finally:
         env.close()
 
@@ -41,7 +42,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--episodes", type=int, default=20)
     parser.add_argument("--seed", type=int, default=100)
     parser.add_argument("--out", type=Path, required=True, help="a .json file")
-    parser.add_argument("--update", action="store_true", help="keep the agents already in --out")
+    parser.add_argument("--update", action="store_true",
+                        help="keep the agents already in --out (as recorded then: files from before the goal-height "
+                             "split keep rows without it)")
     args = parser.parse_args(argv)
     reports = {}
     if args.update and args.out.exists():
@@ -55,13 +58,13 @@ def main(argv: list[str] | None = None) -> int:
         name = path.parent.name if path.name == "checkpoint.pt" else path.stem
         recording = record_episodes(path, episodes=args.episodes, seed=args.seed)
         if recording.env_id not in rest_heights:
-            rest_heights[recording.env_id] = rest_height_of(recording.env_id)
+            rest_heights[recording.env_id] = air_goals_rest_height(recording.env_id)
         reports[name] = r = policy_report(recording, rest_height=rest_heights[recording.env_id])
         by_height = ""
         if "air_goals" in r:
             fmt = lambda x: "-" if x is None else f"{x:.2f}"  # noqa: E731
-            by_height = (f" (goals in the air {fmt(r['success_air'])} of {r['air_goals']}, "
-                         f"on the table {fmt(r['success_table'])})")
+            by_height = (f" ({fmt(r['success_air'])} on the {r['air_goals']} goals in the air, "
+                         f"{fmt(r['success_table'])} on the {r['episodes'] - r['air_goals']} others)")
         print(f"{name:>28}: saturated {r['saturated_share']:.2f}, gripper end spread {r['goal_spread_m']:.3f} m, "
               f"object moved in {r['object_moved']}/{r['episodes']}, success {r['success_rate']:.2f}{by_height}")
     args.out.write_text(json.dumps({"episodes": args.episodes, "seed": args.seed, "runs": reports}, indent=1) + "\n")

@@ -244,7 +244,7 @@ DDPG_PRESETS: dict[str, DDPGConfig] = {
 # The HER paper's appendix A (the report's section 1.3 quotes its loop): 200 epochs of 50
 # cycles of 16 episodes and 40 updates of batch 128, polyak 0.95, 3x64 networks, a random
 # action in 20% of the steps, otherwise Gaussian noise of 5% of the action range (0.1 of
-# the bound).
+# the bound). Its 8 threads are her_lab's 2 workers here.
 _PAPER_HER = HERConfig(batch_size=128, cycles=50, episodes_per_cycle=16, n_batches=40, polyak=0.95, epochs=200,
                        workers=2, hidden_sizes=(64, 64, 64), random_eps=0.2, noise_eps=0.1)
 HER_PRESETS: dict[str, HERConfig] = {
@@ -267,7 +267,7 @@ HER_PRESETS: dict[str, HERConfig] = {
         networks="paper", hidden_sizes=(400, 300), critic_weight_decay=1e-2, gamma=0.99,  # its DDPG section
         strategy=GoalStrategy.FINAL, k=1,  # "the chosen goal is the final one of each episode"
         normalize=False, terminal_on_timeout=True, clip_return=False, random_eps=0.0, action_l2=0.0,  # assumed
-        noise_eps=0.2,  # assumed
+        noise_eps=0.2,  # assumed (OpenAI baselines' value, which the shipped report runs used)
     ),
 }
 

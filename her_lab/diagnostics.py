@@ -31,8 +31,12 @@ def goal_spread(recording: Recording) -> float:
 
 
 def success_by_goal_height(recording: Recording, rest_height: float) -> dict[str, Any]:
-    """Success on the goals in the air (``buffers.in_the_air``: a grip and a lift needed) and on
-    the others, apart: an agent that only pushes can score at most the share on the table."""
+    """Success on the goals in the air (``buffers.in_the_air``: 5 cm or more above the object's
+    ``rest_height``, so a grip and a lift are needed) and on the others, apart: an agent that
+    only pushes can score at most the share of the others."""
+    if rest_height is None:
+        raise ValueError("success by goal height needs the object's rest height (envs.object_rest_height); "
+                         "this task has no object")
     air = in_the_air(recording.desired_goal[:, 0], rest_height)
     success = np.asarray(recording.final_success, dtype=float)
     return {

@@ -207,11 +207,11 @@ def test_final_actions_splits_pick_and_place_success_by_goal_height(tmp_path):
     out = tmp_path / "actions.json"
     proc = run("benchmarks.final_actions", str(ckpt), "--episodes", "6", "--seed", "0", "--out", str(out))
     assert proc.returncode == 0, proc.stderr
+    # (a smoke test of the command: the split's arithmetic is tested in test_diagnostics)
     r = json.loads(out.read_text())["runs"]["FetchPickAndPlace-v4"]
-    assert 0 < r["air_goals"] < 6  # eval seed 0's first six goals: some in the air, some not
-    weighted = (r["success_air"] * r["air_goals"] + r["success_table"] * (6 - r["air_goals"])) / 6
-    assert weighted == pytest.approx(r["success_rate"])
-    assert "goals in the air" in proc.stdout
+    assert r["air_goals"] == 5  # of eval seed 0's first six goals, five are in the air
+    assert r["success_air"] is not None and r["success_table"] is not None
+    assert "on the 5 goals in the air" in proc.stdout and "on the 1 others" in proc.stdout
 
 
 def test_stable_from_is_the_first_epoch_after_the_last_dip():

@@ -112,13 +112,16 @@ def test_report_preset_is_the_report_read_literally():
 
 def test_report_preset_is_what_the_shipped_report_runs_trained_with():
     """The 560k-step runs under assets/ablations/ were made with this preset: it must not drift
-    from the config the first of them recorded (apart from the run's layout, workers and
-    threads; fields added since, such as fetch_lookups, are not in that record)."""
-    recorded = json.loads((ROOT / "assets/ablations/FetchPickAndPlace-v4/report-seed0/config.json").read_text())
-    assert recorded["command"].startswith("her-lab train FetchPickAndPlace-v4 --preset report ")
+    from the config they recorded (apart from the run's layout, workers and threads; fields
+    added since, such as fetch_lookups, are not in those records)."""
     now = config_to_dict(her_preset("FetchPickAndPlace-v4", "report"))
-    fields = set(recorded["config"]) - {"workers", "torch_threads"}
-    assert {k: now[k] for k in fields} == {k: recorded["config"][k] for k in fields}
+    for seed in (0, 1, 2):
+        path = ROOT / f"assets/ablations/FetchPickAndPlace-v4/report-seed{seed}/config.json"
+        recorded = json.loads(path.read_text())
+        assert recorded["command"].startswith("her-lab train FetchPickAndPlace-v4 --preset report "), path
+        fields = set(recorded["config"]) - {"workers", "torch_threads"}
+        assert fields <= set(now), f"{path} has fields the preset no longer has: {sorted(fields - set(now))}"
+        assert {k: now[k] for k in fields} == {k: recorded["config"][k] for k in fields}, path
 
 
 def test_paper_networks_need_two_hidden_layers():
