@@ -531,6 +531,34 @@ def _where(mask: np.ndarray) -> str:
             f"centre ({xs.mean():.0f}, {ys.mean():.0f})")
 
 
+def _only_the_block_moves(before: np.ndarray, settle_back, settle_forward, block: np.ndarray, rest: np.ndarray,
+                          tmp_path, after_each=None) -> None:
+    """Step forward from a settled frame (``settle_forward`` returns the next settled frame):
+    more than 150 px of the ``block`` mask must change and under 0.2% of ``rest``. Two tries,
+    the second from ``settle_back()``: clean-clone runs once saw 1.9% (live) and once 2.9%
+    (export) of the pixels change away from the block, cause unknown; one try must pass.
+    ``after_each()`` runs after every step forward (a check that fails at once)."""
+    import imageio.v3 as iio
+
+    failures = []
+    for attempt in range(2):
+        if attempt:
+            before = settle_back()
+        after = settle_forward()
+        iio.imwrite(tmp_path / f"before-{attempt}.png", before)
+        iio.imwrite(tmp_path / f"after-{attempt}.png", after)
+        if after_each is not None:
+            after_each()
+        changed = _changed(before, after)
+        if changed[block].sum() <= 150:
+            failures.append(f"the block's screen region did not change ({changed[block].sum()} px)")
+        elif changed[rest].mean() >= 0.002:
+            failures.append(f"pixels away from the block changed: {_where(changed & rest)}")
+        else:
+            break
+    assert len(failures) < 2, f"{failures} (frames in {tmp_path})"
+
+
 @pytest.mark.browser
 def test_browser_sees_the_block_move_the_goal_centred_and_labels_apart(rec: Recording, tmp_path) -> None:
     """Live viewer, in chromium: stepping the timeline changes the pixels around the
@@ -538,7 +566,6 @@ def test_browser_sees_the_block_move_the_goal_centred_and_labels_apart(rec: Reco
     shows in the central part of the first view; the labels are as many separate
     blobs as there are labels (overlapping boxes would merge)."""
     _need_chromium()
-    import imageio.v3 as iio
     from scipy import ndimage
 
     from her_lab.viewer.browser import chromium, wait_until_steady
@@ -554,30 +581,18 @@ def test_browser_sees_the_block_move_the_goal_centred_and_labels_apart(rec: Reco
         scene_part = np.zeros(before.shape[:2], bool)
         scene_part[:, :size["width"] - PANEL_PX] = True
         block = _region(pose, moving.achieved_goal[0, s:s + 2], size, 70)
-        # Two tries, each from a settled frame: one clean-clone run once saw 1.9% of the pixels
-        # change away from the block, cause unknown (not seen since); within one try the block
-        # must move and almost nothing else.
-        failures = []
-        for attempt in range(2):
-            if attempt:
-                v.set_step(s)
-                before = wait_until_steady(page, box)
-            v.set_step(s + 1)
-            after = wait_until_steady(page, box)
-            iio.imwrite(tmp_path / f"before-{attempt}.png", before)
-            iio.imwrite(tmp_path / f"after-{attempt}.png", after)
-            moved = _client_pose(v)  # a camera that moved between the two frames would change every edge
+
+        def settled_at(step: int) -> np.ndarray:
+            v.set_step(step)
+            return wait_until_steady(page, box)
+
+        def camera_stayed() -> None:  # a camera that moved between the two frames would change every edge
+            moved = _client_pose(v)
             np.testing.assert_array_equal(moved.position, pose.position, "the camera moved when the step changed")
             np.testing.assert_array_equal(moved.look_at, pose.look_at, "the camera moved when the step changed")
-            changed = _changed(before, after)
-            away = scene_part & ~block & changed
-            if changed[block].sum() <= 150:
-                failures.append(f"the block's screen region did not change ({changed[block].sum()} px)")
-            elif away.sum() >= 0.002 * (scene_part & ~block).sum():
-                failures.append(f"pixels away from the block changed: {_where(away)}")
-            else:
-                break
-        assert len(failures) < 2, f"{failures} (frames in {tmp_path})"
+
+        _only_the_block_moves(before, lambda: settled_at(s), lambda: settled_at(s + 1), block, scene_part & ~block,
+                              tmp_path, after_each=camera_stayed)
 
         v.scene.goal.visible = False
         no_goal = wait_until_steady(page, box)
@@ -611,8 +626,6 @@ def test_browser_exported_html_shows_what_the_live_viewer_shows(rec: Recording, 
     The export's time field keeps one decimal (0.1 s, 2.5 steps of 0.04 s), so the block is
     moved for three steps and the page sought to steps s and s+2."""
     _need_chromium()
-    import imageio.v3 as iio
-
     from her_lab.viewer.browser import canvas_box, chromium, dismiss_notifications, seek_export, wait_until_steady
 
     moving, s = block_moves_once(rec, steps=3), 20
@@ -634,26 +647,13 @@ def test_browser_exported_html_shows_what_the_live_viewer_shows(rec: Recording, 
         block = _region(pose, moving.achieved_goal[0, s:s + 2], size, 70)
         rest = ~block
         rest[-60:] = False  # the playback bar's time changes
-        # Two tries, each from a settled frame, as in the live test: one clean-clone run saw
-        # 2.9% of the pixels change away from the block (cause unknown); within one try the
-        # block must move and almost nothing else.
-        failures, before = [], first
-        for attempt in range(2):
-            if attempt:
-                seek_export(page, (s + 0.5) * moving.dt)
-                before = wait_until_steady(page, box)
-            seek_export(page, (s + 2.5) * moving.dt)
-            after = wait_until_steady(page, box)
-            iio.imwrite(tmp_path / f"before-{attempt}.png", before)
-            iio.imwrite(tmp_path / f"after-{attempt}.png", after)
-            changed = _changed(before, after)
-            if changed[block].sum() <= 150:
-                failures.append(f"the exported timeline did not move the block ({changed[block].sum()} px)")
-            elif changed[rest].mean() >= 0.002:
-                failures.append(f"the exported step changed pixels away from the block: {_where(changed & rest)}")
-            else:
-                break
-    assert len(failures) < 2, f"{failures} (frames in {tmp_path})"
+
+        def settled_at(seconds: float) -> np.ndarray:
+            seek_export(page, seconds)
+            return wait_until_steady(page, box)
+
+        _only_the_block_moves(first, lambda: settled_at((s + 0.5) * moving.dt), lambda: settled_at((s + 2.5) * moving.dt),
+                              block, rest, tmp_path)
     same = _as_canvas(first, live.shape)
     h, w = live.shape[0] - 60, live.shape[1] - PANEL_PX  # (not the panel nor the time bar)
     diff = np.abs(live[:h, :w].astype(np.float64) - same[:h, :w]).mean()
