@@ -5,6 +5,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -233,3 +234,32 @@ def test_epoch_evals_smoke(tmp_path):
     rates = data["seeds"]["0"]["success_per_epoch"]
     assert len(rates) == 2 and all(r in (0.0, 0.5, 1.0) for r in rates)
     assert data["extra_args"] == ["--cycles", "1", "--set", "n_batches=2"]
+
+
+def test_take_off_per_variant_draws_each_variant_over_the_epochs_all_its_seeds_logged(tmp_path):
+    """Two seeds of one variant (one of them a run resumed onto the air column) and one of another:
+    the mean, lowest and highest over seeds at each epoch both seeds have; the figure is written."""
+    from benchmarks.tools.take_off import variant_curves
+    from her_lab import runs
+    metrics = {}
+    for name, success, air in (("final-seed0", [0.1, 0.3, 0.5], [np.nan, 0.02, 0.04]),
+                               ("final-seed1", [0.3, 0.5], [0.00, 0.02]), ("report-seed0", [0.0, 0.1, 0.0], None)):
+        rows = [{"epoch": e + 1, "env_steps": 8 * (e + 1), "test_success": s, "achieved_moved": 0.5,
+                 "reached_share": 0.7, "mean_q": -1.0, "q_std": 1.0} | ({} if air is None else
+                                                                        {"air_reached_share": air[e]})
+                for e, s in enumerate(success)]
+        (tmp_path / name).mkdir()
+        runs.write_metrics(rows, tmp_path / name / runs.METRICS)
+        metrics[tmp_path / name] = runs.read_metrics(tmp_path / name / runs.METRICS)
+    steps, mean, low, high = variant_curves(metrics, "test_success")["final"]
+    assert steps.tolist() == [8, 16] and mean.tolist() == pytest.approx([0.2, 0.4])
+    assert low.tolist() == [0.1, 0.3] and high.tolist() == [0.3, 0.5]
+    air = variant_curves(metrics, "air_reached_share")
+    assert set(air) == {"final"}  # report-seed0 never logged it
+    assert air["final"][1].tolist() == pytest.approx([0.0, 0.02])  # seed 0's NaN epoch: seed 1's value alone
+    assert variant_curves(metrics, "test_success")["report"][1].tolist() == [0.0, 0.1, 0.0]
+    out = tmp_path / "take_off.png"
+    proc = run("benchmarks.tools.take_off", *map(str, metrics), "--out", str(out), "--window", "2", "--per-variant")
+    assert proc.returncode == 0, proc.stderr
+    assert out.stat().st_size > 0 and set(json.loads(out.with_suffix(".json").read_text())) == set(
+        p.name for p in metrics)
