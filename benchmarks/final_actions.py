@@ -10,6 +10,11 @@ Each checkpoint's deterministic policy is recorded on ``--episodes`` episodes of
 already in ``--out`` (recorded on the same episodes) and adds or replaces the ones given, so
 a run trained later joins the table without the weights of the earlier ones (ablation runs
 keep no weights in the repository).
+
+``--test-goals`` plays the final evaluation's episodes again instead (``sweep.evaluate_final``:
+one env, eval seed 0, 100 episodes unless ``--episodes`` says otherwise) and reports only the
+success on them, split by goal height, so the split is on the goals of the sweep's table; a run
+whose final_eval.json scores these episodes differently is reported, not hidden.
 """
 
 from __future__ import annotations
@@ -21,9 +26,16 @@ from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-from her_lab.diagnostics import policy_report  # noqa: E402
-from her_lab.envs import make_env, object_rest_height  # noqa: E402
+import gymnasium as gym  # noqa: E402
+
+from her_lab import runs as run_files  # noqa: E402
+from her_lab.agents import load_goal_agent  # noqa: E402
+from her_lab.diagnostics import policy_report, success_by_goal_height  # noqa: E402
+from her_lab.envs import make_env, make_vector_env, object_rest_height  # noqa: E402
+from her_lab.goal_agent import one_torch_thread  # noqa: E402
 from her_lab.record import record_episodes  # noqa: E402
+from her_lab.rollout import evaluation_episodes  # noqa: E402
+from her_lab.sweep import FINAL_EVAL  # noqa: E402
 
 
 def air_goals_rest_height(env_id: str) -> float | None:
@@ -36,19 +48,59 @@ def air_goals_rest_height(env_id: str) -> float | None:
         env.close()
 
 
+def on_test_goals(checkpoint: Path, episodes: int) -> dict:
+    """Success on the final evaluation's episodes (one env, eval seed 0), split by goal height
+    where the task sets goals in the air; ``final_eval`` is the run's cached score of them."""
+    ckpt = run_files.load_checkpoint(checkpoint)
+    agent = load_goal_agent(ckpt)
+    envs = make_vector_env(ckpt["env_id"], 1, seed=0)
+    try:
+        with one_torch_thread():
+            eps = evaluation_episodes(envs, lambda o, g: agent.act(o, g), gym.spec(ckpt["env_id"]).max_episode_steps,
+                                episodes, seed=0)
+    finally:
+        envs.close()
+    report = {"episodes": episodes, "success_rate": float(eps["success"].astype(float).mean())}
+    rest_height = air_goals_rest_height(ckpt["env_id"])
+    if rest_height is not None:
+        report.update(success_by_goal_height(eps["g"][:, 0], eps["success"], rest_height))
+    cached = checkpoint.parent / FINAL_EVAL
+    if cached.exists() and json.loads(cached.read_text())["episodes"] == episodes:
+        report["final_eval"] = json.loads(cached.read_text())["success_rate"]
+    return report
+
+
+def by_goal_height(report: dict) -> str:
+    """The split as words, e.g. ' (0.30 on the 60 goals in the air, 0.97 on the 40 others)'; '' without it."""
+    if "air_goals" not in report:
+        return ""
+    fmt = lambda x: "-" if x is None else f"{x:.2f}"  # noqa: E731
+    return (f" ({fmt(report['success_air'])} on the {report['air_goals']} goals in the air, "
+            f"{fmt(report['success_table'])} on the {report['episodes'] - report['air_goals']} others)")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("checkpoints", nargs="+", type=Path)
-    parser.add_argument("--episodes", type=int, default=20)
-    parser.add_argument("--seed", type=int, default=100)
+    parser.add_argument("--episodes", type=int, default=None, help="20 recorded; 100 with --test-goals")
+    parser.add_argument("--seed", type=int, default=None, help="the recording's eval seed (100); not with --test-goals")
+    parser.add_argument("--test-goals", action="store_true",
+                        help="success on the final evaluation's episodes (eval seed 0), by goal height")
     parser.add_argument("--out", type=Path, required=True, help="a .json file")
     parser.add_argument("--update", action="store_true",
                         help="keep the agents already in --out (as recorded then: files from before the goal-height "
                              "split keep rows without it)")
     args = parser.parse_args(argv)
+    if args.test_goals and args.seed not in (None, 0):
+        parser.error("--test-goals plays the final evaluation's episodes, eval seed 0: leave --seed out")
+    args.episodes = args.episodes or (100 if args.test_goals else 20)
+    args.seed = 0 if args.test_goals else (100 if args.seed is None else args.seed)
     reports = {}
     if args.update and args.out.exists():
         earlier = json.loads(args.out.read_text())
+        if ("goals" in earlier) != args.test_goals:
+            parser.error(f"{args.out} holds {'the final evaluation' if 'goals' in earlier else 'recorded episode'}"
+                         f"s; {'give' if 'goals' in earlier else 'leave out'} --test-goals or another --out")
         if (earlier["episodes"], earlier["seed"]) != (args.episodes, args.seed):
             parser.error(f"{args.out} was recorded on {earlier['episodes']} episodes of seed {earlier['seed']}; "
                          f"give --episodes {earlier['episodes']} --seed {earlier['seed']} or another --out")
@@ -56,18 +108,23 @@ def main(argv: list[str] | None = None) -> int:
     rest_heights: dict[str, float | None] = {}
     for path in args.checkpoints:
         name = path.parent.name if path.name == "checkpoint.pt" else path.stem
+        if args.test_goals:
+            reports[name] = r = on_test_goals(path, args.episodes)
+            check = ""
+            if "final_eval" in r:
+                check = (", as in final_eval.json" if r["final_eval"] == r["success_rate"] else
+                         f", NOT final_eval.json's {r['final_eval']:.2f}: another code or library version?")
+            print(f"{name:>28}: success {r['success_rate']:.2f}{by_goal_height(r)}{check}")
+            continue
         recording = record_episodes(path, episodes=args.episodes, seed=args.seed)
         if recording.env_id not in rest_heights:
             rest_heights[recording.env_id] = air_goals_rest_height(recording.env_id)
         reports[name] = r = policy_report(recording, rest_height=rest_heights[recording.env_id])
-        by_height = ""
-        if "air_goals" in r:
-            fmt = lambda x: "-" if x is None else f"{x:.2f}"  # noqa: E731
-            by_height = (f" ({fmt(r['success_air'])} on the {r['air_goals']} goals in the air, "
-                         f"{fmt(r['success_table'])} on the {r['episodes'] - r['air_goals']} others)")
         print(f"{name:>28}: saturated {r['saturated_share']:.2f}, gripper end spread {r['goal_spread_m']:.3f} m, "
-              f"object moved in {r['object_moved']}/{r['episodes']}, success {r['success_rate']:.2f}{by_height}")
-    args.out.write_text(json.dumps({"episodes": args.episodes, "seed": args.seed, "runs": reports}, indent=1) + "\n")
+              f"object moved in {r['object_moved']}/{r['episodes']}, success {r['success_rate']:.2f}{by_goal_height(r)}")
+    goals = {"goals": "the final evaluation's"} if args.test_goals else {}
+    args.out.write_text(json.dumps({"episodes": args.episodes, "seed": args.seed, **goals, "runs": reports},
+                                   indent=1) + "\n")
     return 0
 
 

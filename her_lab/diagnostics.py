@@ -30,15 +30,16 @@ def goal_spread(recording: Recording) -> float:
     return float(recording.grip_pos[:, -1].std(axis=0).mean())
 
 
-def success_by_goal_height(recording: Recording, rest_height: float) -> dict[str, Any]:
+def success_by_goal_height(goals: np.ndarray, success: np.ndarray, rest_height: float) -> dict[str, Any]:
     """Success on the goals in the air (``buffers.in_the_air``: 5 cm or more above the object's
-    ``rest_height``, so a grip and a lift are needed) and on the others, apart: an agent that
-    only pushes can score at most the share of the others."""
+    ``rest_height``, so a grip and a lift are needed) and on the others, apart, from each
+    episode's desired goal (E, goal_dim) and final success (E,): an agent that only pushes can
+    score at most the share of the others."""
     if rest_height is None:
         raise ValueError("success by goal height needs the object's rest height (envs.object_rest_height); "
                          "this task has no object")
-    air = in_the_air(recording.desired_goal[:, 0], rest_height)
-    success = np.asarray(recording.final_success, dtype=float)
+    air = in_the_air(np.asarray(goals), rest_height)
+    success = np.asarray(success, dtype=float)
     return {
         "air_goals": int(air.sum()),
         "success_air": float(success[air].mean()) if air.any() else None,
@@ -58,7 +59,7 @@ def policy_report(recording: Recording, rest_height: float | None = None) -> dic
         "success_rate": float(np.mean(recording.final_success)),
     }
     if rest_height is not None:
-        report.update(success_by_goal_height(recording, rest_height))
+        report.update(success_by_goal_height(recording.desired_goal[:, 0], recording.final_success, rest_height))
     return report
 
 

@@ -65,15 +65,22 @@ def concat_episodes(batches: list[dict[str, np.ndarray]]) -> dict[str, np.ndarra
     return {k: np.concatenate([b[k] for b in batches], axis=0) for k in batches[0]}
 
 
+def evaluation_episodes(
+    vec_env: gym.vector.VectorEnv, policy: GoalPolicy, horizon: int, episodes: int, seed: int
+) -> dict[str, np.ndarray]:
+    """The deterministic test episodes: rounds of N, round i reset with ``seed + 1000 * i``, the
+    first ``episodes`` kept (the same starts and goals for every policy, given N and the seed)."""
+    rounds = -(-episodes // vec_env.num_envs)
+    batches = [collect_goal_episodes(vec_env, policy, horizon, seed=seed + 1000 * i) for i in range(rounds)]
+    return {key: value[:episodes] for key, value in concat_episodes(batches).items()}
+
+
 def evaluate_goal_policy(
     vec_env: gym.vector.VectorEnv, policy: GoalPolicy, horizon: int, episodes: int, seed: int
 ) -> dict[str, float]:
-    """Deterministic test episodes: success rate and mean return over ``episodes``."""
-    n = vec_env.num_envs
-    rounds = -(-episodes // n)
-    batches = [collect_goal_episodes(vec_env, policy, horizon, seed=seed + 1000 * i) for i in range(rounds)]
-    eps = concat_episodes(batches)
-    success = eps["success"][:episodes].astype(np.float64)  # (0.15, not float32's 0.15000000596)
-    returns = eps["reward"][:episodes].sum(axis=1, dtype=np.float64)
+    """Success rate and mean return over the ``evaluation_episodes``."""
+    eps = evaluation_episodes(vec_env, policy, horizon, episodes, seed)
+    success = eps["success"].astype(np.float64)  # (0.15, not float32's 0.15000000596)
+    returns = eps["reward"].sum(axis=1, dtype=np.float64)
     return {"success_rate": float(success.mean()), "mean_return": float(returns.mean()),
             "std_return": float(returns.std()), "episodes": int(len(success))}

@@ -263,3 +263,32 @@ def test_take_off_per_variant_draws_each_variant_over_the_epochs_all_its_seeds_l
     assert proc.returncode == 0, proc.stderr
     assert out.stat().st_size > 0 and set(json.loads(out.with_suffix(".json").read_text())) == set(
         p.name for p in metrics)
+
+
+def test_final_actions_on_the_test_goals_replays_the_final_evaluation(tmp_path):
+    """--test-goals scores the episodes sweep.evaluate_final scored (one env, eval seed 0), splits
+    them by goal height, says when a run's final_eval.json disagrees, and keeps the two kinds of
+    file apart."""
+    import shutil
+
+    from her_lab.evaluate import evaluate_checkpoint
+    run_dir = tmp_path / "preset-seed1"
+    run_dir.mkdir()
+    shutil.copyfile(ROOT / "assets" / "checkpoints" / "FetchPickAndPlace-v4.pt", run_dir / "checkpoint.pt")
+    expected = evaluate_checkpoint(run_dir / "checkpoint.pt", 4, seed=0, workers=1)["success_rate"]
+    (run_dir / "final_eval.json").write_text(json.dumps({"episodes": 4, "seed": 0, "success_rate": 0.123}))
+    out = tmp_path / "by_height.json"
+    proc = run("benchmarks.final_actions", str(run_dir / "checkpoint.pt"), "--test-goals", "--episodes", "4",
+               "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    data = json.loads(out.read_text())
+    r = data["runs"]["preset-seed1"]
+    assert (data["seed"], data["episodes"], r["success_rate"], r["final_eval"]) == (0, 4, expected, 0.123)
+    assert 0 <= r["air_goals"] <= 4 and "NOT final_eval.json's 0.12" in proc.stdout
+    # a recorded-episodes run cannot be added to a test-goals file, nor the other way round
+    proc = run("benchmarks.final_actions", str(run_dir / "checkpoint.pt"), "--episodes", "4", "--seed", "0",
+               "--out", str(out), "--update")
+    assert proc.returncode == 2 and "give --test-goals" in proc.stderr
+    proc = run("benchmarks.final_actions", str(run_dir / "checkpoint.pt"), "--test-goals", "--seed", "3",
+               "--out", str(out))
+    assert proc.returncode == 2 and "leave --seed out" in proc.stderr

@@ -44,8 +44,6 @@ def test_a_goal_seeking_policy_is_neither():
 def test_success_by_goal_height_splits_the_air_goals_from_the_table_ones():
     """Success counted on the goals 5 cm or more above the block's rest height and on the
     others apart, each from its own episodes."""
-    import dataclasses
-
     from her_lab.buffers import in_the_air
     from her_lab.diagnostics import success_by_goal_height
     from her_lab.envs import make_env, object_rest_height
@@ -55,26 +53,22 @@ def test_success_by_goal_height_splits_the_air_goals_from_the_table_ones():
     env = make_env("FetchPickAndPlace-v4")
     rest = object_rest_height(env)
     env.close()
-    air = in_the_air(rec.desired_goal[:, 0], rest)
+    goals = rec.desired_goal[:, 0]
+    air = in_the_air(goals, rest)
     assert 0 < air.sum() < 12  # this seed's goals are on both sides
 
-    def succeeding(on: np.ndarray):
-        success = np.zeros_like(rec.success)
-        success[on, -1] = 1  # final_success reads the last step
-        return dataclasses.replace(rec, success=success)
-
-    on_table = success_by_goal_height(succeeding(~air), rest)
+    on_table = success_by_goal_height(goals, ~air, rest)
     assert (on_table["air_goals"], on_table["success_air"], on_table["success_table"]) == (air.sum(), 0.0, 1.0)
-    in_air = success_by_goal_height(succeeding(air), rest)
+    in_air = success_by_goal_height(goals, air, rest)
     assert (in_air["success_air"], in_air["success_table"]) == (1.0, 0.0)
-    first_air = np.flatnonzero(air)[0]
-    one = success_by_goal_height(succeeding(np.arange(12) == first_air), rest)
+    one = success_by_goal_height(goals, np.arange(12) == np.flatnonzero(air)[0], rest)
     assert one["success_air"] == pytest.approx(1 / air.sum()) and one["success_table"] == 0.0
-    none_up = success_by_goal_height(rec, rest_height=10.0)  # every goal below 10 m: none in the air
-    assert (none_up["air_goals"], none_up["success_air"]) == (0, None)
-    # a policy that never lifts the block succeeds on no air goal (here: on none at all)
+    none_up = success_by_goal_height(goals, air, rest_height=10.0)  # every goal below 10 m: none in the air
+    assert (none_up["air_goals"], none_up["success_air"], none_up["success_table"]) == (0, None, air.mean())
+    # policy_report splits the recording's own episodes: a policy that never lifts the block
+    # succeeds on no air goal (here: on none at all)
     report = policy_report(rec, rest_height=rest)
     assert report["success_air"] == 0.0 and report["air_goals"] == air.sum()
     assert "air_goals" not in policy_report(rec)  # no rest height, no split
     with pytest.raises(ValueError, match="rest height"):
-        success_by_goal_height(rec, None)
+        success_by_goal_height(goals, air, None)
