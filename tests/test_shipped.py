@@ -44,3 +44,35 @@ def test_fetch_checkpoint_succeeds(env_id, minimum):
     result = evaluate_checkpoint(path, episodes=10, seed=123)
     assert result["env_id"] == env_id
     assert result["success_rate"] >= minimum
+
+
+@pytest.mark.parametrize("sweep_dir", sorted(p.parent for p in (ASSETS / "ablations").glob("*/summary.json"))
+                         + sorted(p.parent for p in (ASSETS / "recipes").glob("*/summary.json")),
+                         ids=lambda p: f"{p.parent.name}/{p.name}")
+def test_every_result_in_a_sweep_summary_has_its_run(sweep_dir):
+    """Each seed's final success in summary.json is the final_eval.json of a run directory that
+    carries the command that trained it (with that seed), its log, metrics and curve; and every
+    goal-height split beside the summary scores the same episodes the same (a stale or
+    hand-edited number fails here)."""
+    import json
+
+    summary = json.loads((sweep_dir / "summary.json").read_text())
+    finals = {}
+    for variant, v in summary["variants"].items():
+        for seed, success in zip(v["seeds"], v["final_success"], strict=True):
+            run = sweep_dir / f"{variant}-seed{seed}"
+            for name in ("config.json", "metrics.csv", "train.log", "learning_curve.png", "final_eval.json"):
+                assert (run / name).exists(), f"{run.name} has no {name}"
+            command = json.loads((run / "config.json").read_text())["command"]
+            assert command.startswith(f"her-lab train {summary['env_id']} ") and f" --seed {seed} " in command, command
+            final = json.loads((run / "final_eval.json").read_text())
+            assert (final["episodes"], final["seed"]) == (summary["eval_episodes"], summary["eval_seed"]), run.name
+            assert round(final["success_rate"], 2) == round(success, 2), run.name
+            finals[run.name] = final["success_rate"]
+    split = sweep_dir / "final_agents_by_goal_height.json"
+    if split.exists():
+        for name, r in json.loads(split.read_text())["runs"].items():
+            if name in finals:
+                assert r["success_rate"] == finals[name], name
+                assert r["success_air"] * r["air_goals"] + r["success_table"] * (r["episodes"] - r["air_goals"]) \
+                    == pytest.approx(r["success_rate"] * r["episodes"]), name
