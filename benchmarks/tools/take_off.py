@@ -30,7 +30,7 @@ AIR_PANELS = (("achieved_lifted", "episodes that lifted the object"),
               ("air_reached_share", "'reached' for a goal in the air"))
 
 
-def windows(rows: list[dict], size: int, panels: tuple = PANELS) -> list[dict]:
+def windows(rows: list[dict], size: int, panels: tuple[tuple[str, str], ...] = PANELS) -> list[dict]:
     """Means of each panel's column over consecutive windows of ``size`` epochs (epochs a
     resumed run logged before the column existed are left out of its mean)."""
     out = []
