@@ -81,6 +81,12 @@ def main(argv: list[str] | None = None) -> int:
     # --per-variant, per group of the palette's colours)
     variants = list(dict.fromkeys(variant_and_seed(run)[0] for run in args.runs))
     palette = plt.get_cmap("tab10" if len(variants) <= 10 else "tab20")
+
+    def colour_of(variant: str) -> tuple:
+        """tab20 pairs a dark and a light shade of each hue: the ten dark ones first, so that
+        neighbouring variants differ in hue, not only in shade."""
+        i = variants.index(variant) % palette.N
+        return palette(i if palette.N == 10 else (2 * i) % 20 + i // 10)
     styles = ("-", "--", ":", "-.")
     metrics = {run: read_metrics(run / METRICS) for run in args.runs}
     logged = {key for rows in metrics.values() for key in rows[0]}
@@ -94,7 +100,7 @@ def main(argv: list[str] | None = None) -> int:
             continue
         variant = variant_and_seed(run)[0]
         seen[variant] = seen.get(variant, -1) + 1
-        colour, style = palette(variants.index(variant) % palette.N), styles[seen[variant] % len(styles)]
+        colour, style = colour_of(variant), styles[seen[variant] % len(styles)]
         for ax, (key, _) in zip(axes, panels, strict=True):
             if key in rows[0]:
                 ax.plot([r["env_steps"] for r in rows], [r[key] for r in rows], color=colour, ls=style, lw=1.2,
@@ -102,7 +108,7 @@ def main(argv: list[str] | None = None) -> int:
     for ax, (key, title) in zip(axes, panels, strict=True):
         if args.per_variant:
             for variant, (steps, mean, low, high) in variant_curves(metrics, key).items():
-                colour = palette(variants.index(variant) % palette.N)
+                colour = colour_of(variant)
                 ax.fill_between(steps, low, high, color=colour, alpha=0.15, lw=0)
                 ax.plot(steps, mean, color=colour, lw=1.2, ls=styles[variants.index(variant) // palette.N % 4],
                         label=variant)
