@@ -15,6 +15,7 @@ keep no weights in the repository).
 one env, eval seed 0, 100 episodes unless ``--episodes`` says otherwise) and reports only the
 success on them, split by goal height, so the split is on the goals of the sweep's table; a run
 whose final_eval.json scores these episodes differently is reported, not hidden.
+``do-nothing:FetchPickAndPlace-v4`` in place of a checkpoint adds the zero action's row.
 """
 
 from __future__ import annotations
@@ -34,8 +35,11 @@ from her_lab.diagnostics import policy_report, success_by_goal_height  # noqa: E
 from her_lab.envs import make_env, make_vector_env, object_rest_height  # noqa: E402
 from her_lab.goal_agent import one_torch_thread  # noqa: E402
 from her_lab.record import record_episodes  # noqa: E402
-from her_lab.rollout import evaluation_episodes  # noqa: E402
+from her_lab.rollout import evaluation_episodes, zero_policy  # noqa: E402
 from her_lab.sweep import FINAL_EVAL  # noqa: E402
+
+DO_NOTHING = "do-nothing:"
+"""With --test-goals, a "checkpoint" named do-nothing:ENV_ID scores the zero action instead."""
 
 
 def air_goals_rest_height(env_id: str) -> float | None:
@@ -48,24 +52,30 @@ def air_goals_rest_height(env_id: str) -> float | None:
         env.close()
 
 
-def on_test_goals(checkpoint: Path, episodes: int) -> dict:
+def on_test_goals(checkpoint: Path | str, episodes: int) -> dict:
     """Success on the final evaluation's episodes (one env, eval seed 0), split by goal height
-    where the task sets goals in the air; ``final_eval`` is the run's cached score of them."""
-    ckpt = run_files.load_checkpoint(checkpoint)
-    agent = load_goal_agent(ckpt)
-    envs = make_vector_env(ckpt["env_id"], 1, seed=0)
+    where the task sets goals in the air; ``final_eval`` is the run's cached score of them.
+    ``checkpoint`` "do-nothing:ENV_ID" scores the zero action on the same episodes."""
+    if str(checkpoint).startswith(DO_NOTHING):
+        env_id, checkpoint = str(checkpoint)[len(DO_NOTHING):], None
+        envs = make_vector_env(env_id, 1, seed=0)
+        policy = zero_policy(envs.single_action_space.shape[0])
+    else:
+        ckpt = run_files.load_checkpoint(checkpoint)
+        env_id, agent = ckpt["env_id"], load_goal_agent(ckpt)
+        envs = make_vector_env(env_id, 1, seed=0)
+        policy = lambda o, g: agent.act(o, g)  # noqa: E731
     try:
         with one_torch_thread():
-            eps = evaluation_episodes(envs, lambda o, g: agent.act(o, g), gym.spec(ckpt["env_id"]).max_episode_steps,
-                                episodes, seed=0)
+            eps = evaluation_episodes(envs, policy, gym.spec(env_id).max_episode_steps, episodes, seed=0)
     finally:
         envs.close()
     report = {"episodes": episodes, "success_rate": float(eps["success"].astype(float).mean())}
-    rest_height = air_goals_rest_height(ckpt["env_id"])
+    rest_height = air_goals_rest_height(env_id)
     if rest_height is not None:
         report.update(success_by_goal_height(eps["g"][:, 0], eps["success"], rest_height))
-    cached = checkpoint.parent / FINAL_EVAL
-    if cached.exists() and json.loads(cached.read_text())["episodes"] == episodes:
+    cached = None if checkpoint is None else Path(checkpoint).parent / FINAL_EVAL
+    if cached is not None and cached.exists() and json.loads(cached.read_text())["episodes"] == episodes:
         report["final_eval"] = json.loads(cached.read_text())["success_rate"]
     return report
 
@@ -81,7 +91,8 @@ def by_goal_height(report: dict) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("checkpoints", nargs="+", type=Path)
+    parser.add_argument("checkpoints", nargs="+", type=Path,
+                        help="checkpoint files; with --test-goals also do-nothing:ENV_ID, the zero action")
     parser.add_argument("--episodes", type=int, default=None, help="20 recorded; 100 with --test-goals")
     parser.add_argument("--seed", type=int, default=None, help="the recording's eval seed (100); not with --test-goals")
     parser.add_argument("--test-goals", action="store_true",
@@ -108,7 +119,10 @@ def main(argv: list[str] | None = None) -> int:
     rest_heights: dict[str, float | None] = {}
     for path in args.checkpoints:
         name = path.parent.name if path.name == "checkpoint.pt" else path.stem
+        if str(path).startswith(DO_NOTHING) and not args.test_goals:
+            parser.error(f"{path}: the zero action is scored only with --test-goals")
         if args.test_goals:
+            name = "do-nothing" if str(path).startswith(DO_NOTHING) else name
             reports[name] = r = on_test_goals(path, args.episodes)
             check = ""
             if "final_eval" in r:

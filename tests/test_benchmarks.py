@@ -292,3 +292,11 @@ def test_final_actions_on_the_test_goals_replays_the_final_evaluation(tmp_path):
     proc = run("benchmarks.final_actions", str(run_dir / "checkpoint.pt"), "--test-goals", "--seed", "3",
                "--out", str(out))
     assert proc.returncode == 2 and "leave --seed out" in proc.stderr
+    # the zero action on the same episodes: it cannot reach a goal in the air (the block rests on the table)
+    proc = run("benchmarks.final_actions", "do-nothing:FetchPickAndPlace-v4", "--test-goals", "--episodes", "4",
+               "--out", str(out), "--update")
+    assert proc.returncode == 0, proc.stderr
+    idle = json.loads(out.read_text())["runs"]["do-nothing"]
+    assert idle["air_goals"] == r["air_goals"] and idle["success_air"] in (0.0, None) and "final_eval" not in idle
+    proc = run("benchmarks.final_actions", "do-nothing:FetchPickAndPlace-v4", "--out", str(tmp_path / "x.json"))
+    assert proc.returncode == 2 and "only with --test-goals" in proc.stderr
