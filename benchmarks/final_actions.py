@@ -21,6 +21,7 @@ whose final_eval.json scores these episodes differently is reported, not hidden.
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import os
 from pathlib import Path
@@ -30,10 +31,9 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import gymnasium as gym  # noqa: E402
 
 from her_lab import runs as run_files  # noqa: E402
-from her_lab.agents import load_goal_agent  # noqa: E402
 from her_lab.diagnostics import policy_report, success_by_goal_height  # noqa: E402
 from her_lab.envs import make_env, make_vector_env, object_rest_height  # noqa: E402
-from her_lab.goal_agent import one_torch_thread  # noqa: E402
+from her_lab.evaluate import goal_test_episodes  # noqa: E402
 from her_lab.record import record_episodes  # noqa: E402
 from her_lab.rollout import evaluation_episodes, zero_policy  # noqa: E402
 from her_lab.sweep import FINAL_EVAL  # noqa: E402
@@ -42,6 +42,7 @@ DO_NOTHING = "do-nothing:"
 """With --test-goals, a "checkpoint" named do-nothing:ENV_ID scores the zero action instead."""
 
 
+@functools.cache
 def air_goals_rest_height(env_id: str) -> float | None:
     """The object's height at rest on the table in ``env_id`` if the task sets goals in the air
     (PickAndPlace), else None (Reach has no object, Push's goals are all on the table)."""
@@ -53,28 +54,26 @@ def air_goals_rest_height(env_id: str) -> float | None:
 
 
 def on_test_goals(checkpoint: Path | str, episodes: int) -> dict:
-    """Success on the final evaluation's episodes (one env, eval seed 0), split by goal height
-    where the task sets goals in the air; ``final_eval`` is the run's cached score of them.
+    """Success on the final evaluation's episodes (``evaluate.goal_test_episodes`` in one env,
+    eval seed 0, as ``sweep.evaluate_final`` plays them), split by goal height where the task
+    sets goals in the air; ``final_eval`` is the run's cached score of them.
     ``checkpoint`` "do-nothing:ENV_ID" scores the zero action on the same episodes."""
     if str(checkpoint).startswith(DO_NOTHING):
-        env_id, checkpoint = str(checkpoint)[len(DO_NOTHING):], None
+        env_id, cached = str(checkpoint)[len(DO_NOTHING):], None
         envs = make_vector_env(env_id, 1, seed=0)
-        policy = zero_policy(envs.single_action_space.shape[0])
+        try:
+            eps = evaluation_episodes(envs, zero_policy(envs.single_action_space.shape[0]),
+                                      gym.spec(env_id).max_episode_steps, episodes, seed=0)
+        finally:
+            envs.close()
     else:
         ckpt = run_files.load_checkpoint(checkpoint)
-        env_id, agent = ckpt["env_id"], load_goal_agent(ckpt)
-        envs = make_vector_env(env_id, 1, seed=0)
-        policy = lambda o, g: agent.act(o, g)  # noqa: E731
-    try:
-        with one_torch_thread():
-            eps = evaluation_episodes(envs, policy, gym.spec(env_id).max_episode_steps, episodes, seed=0)
-    finally:
-        envs.close()
+        env_id, cached = ckpt["env_id"], Path(checkpoint).parent / FINAL_EVAL
+        eps = goal_test_episodes(ckpt, episodes, seed=0, workers=1)
     report = {"episodes": episodes, "success_rate": float(eps["success"].astype(float).mean())}
     rest_height = air_goals_rest_height(env_id)
     if rest_height is not None:
         report.update(success_by_goal_height(eps["g"][:, 0], eps["success"], rest_height))
-    cached = None if checkpoint is None else Path(checkpoint).parent / FINAL_EVAL
     if cached is not None and cached.exists() and json.loads(cached.read_text())["episodes"] == episodes:
         report["final_eval"] = json.loads(cached.read_text())["success_rate"]
     return report
@@ -110,13 +109,13 @@ def main(argv: list[str] | None = None) -> int:
     if args.update and args.out.exists():
         earlier = json.loads(args.out.read_text())
         if ("goals" in earlier) != args.test_goals:
-            parser.error(f"{args.out} holds {'the final evaluation' if 'goals' in earlier else 'recorded episode'}"
-                         f"s; {'give' if 'goals' in earlier else 'leave out'} --test-goals or another --out")
+            kind, fix = (("the final evaluation's episodes", "give --test-goals") if "goals" in earlier else
+                         ("recorded episodes", "leave out --test-goals"))
+            parser.error(f"{args.out} holds {kind}; {fix} or another --out")
         if (earlier["episodes"], earlier["seed"]) != (args.episodes, args.seed):
             parser.error(f"{args.out} was recorded on {earlier['episodes']} episodes of seed {earlier['seed']}; "
                          f"give --episodes {earlier['episodes']} --seed {earlier['seed']} or another --out")
         reports = earlier["runs"]
-    rest_heights: dict[str, float | None] = {}
     for path in args.checkpoints:
         name = path.parent.name if path.name == "checkpoint.pt" else path.stem
         if str(path).startswith(DO_NOTHING) and not args.test_goals:
@@ -131,9 +130,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{name:>28}: success {r['success_rate']:.2f}{by_goal_height(r)}{check}")
             continue
         recording = record_episodes(path, episodes=args.episodes, seed=args.seed)
-        if recording.env_id not in rest_heights:
-            rest_heights[recording.env_id] = air_goals_rest_height(recording.env_id)
-        reports[name] = r = policy_report(recording, rest_height=rest_heights[recording.env_id])
+        reports[name] = r = policy_report(recording, rest_height=air_goals_rest_height(recording.env_id))
         print(f"{name:>28}: saturated {r['saturated_share']:.2f}, gripper end spread {r['goal_spread_m']:.3f} m, "
               f"object moved in {r['object_moved']}/{r['episodes']}, success {r['success_rate']:.2f}{by_goal_height(r)}")
     goals = {"goals": "the final evaluation's"} if args.test_goals else {}

@@ -37,16 +37,26 @@ def evaluate_checkpoint(checkpoint: Path | dict[str, Any], episodes: int = 10, s
         result = evaluate_ddpg(agent, env, episodes, seed)
         env.close()
         return {"env_id": ckpt["env_id"], "algo": "ddpg", **result}
+    from her_lab.rollout import episode_scores
+
+    return {"env_id": ckpt["env_id"], "algo": "her", **episode_scores(goal_test_episodes(ckpt, episodes, seed, workers))}
+
+
+def goal_test_episodes(checkpoint: Path | dict[str, Any], episodes: int, seed: int = 0,
+                       workers: int = 2) -> dict[str, np.ndarray]:
+    """The deterministic test episodes (``rollout.evaluation_episodes``) of a DDPG + HER
+    checkpoint in ``min(workers, episodes)`` envs: the same goals for every checkpoint of a task
+    given the seed and the number of envs."""
     from her_lab.envs import make_vector_env
     from her_lab.goal_agent import one_torch_thread
-    from her_lab.rollout import evaluate_goal_policy
+    from her_lab.rollout import evaluation_episodes
 
+    ckpt = checkpoint if isinstance(checkpoint, dict) else runs.load_checkpoint(checkpoint)
     agent = load_goal_agent(ckpt)
     horizon = gym.spec(ckpt["env_id"]).max_episode_steps  # registered by load_goal_agent's make_env
     envs = make_vector_env(ckpt["env_id"], min(workers, episodes), seed)
     try:
         with one_torch_thread():
-            result = evaluate_goal_policy(envs, lambda o, g: agent.act(o, g), horizon, episodes, seed)
+            return evaluation_episodes(envs, lambda o, g: agent.act(o, g), horizon, episodes, seed)
     finally:
         envs.close()
-    return {"env_id": ckpt["env_id"], "algo": "her", **result}

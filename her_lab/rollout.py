@@ -79,7 +79,11 @@ def evaluate_goal_policy(
     vec_env: gym.vector.VectorEnv, policy: GoalPolicy, horizon: int, episodes: int, seed: int
 ) -> dict[str, float]:
     """Success rate and mean return over the ``evaluation_episodes``."""
-    eps = evaluation_episodes(vec_env, policy, horizon, episodes, seed)
+    return episode_scores(evaluation_episodes(vec_env, policy, horizon, episodes, seed))
+
+
+def episode_scores(eps: dict[str, np.ndarray]) -> dict[str, float]:
+    """Success rate and the mean and std of the returns of ``collect_goal_episodes``' episodes."""
     success = eps["success"].astype(np.float64)  # (0.15, not float32's 0.15000000596)
     returns = eps["reward"].sum(axis=1, dtype=np.float64)
     return {"success_rate": float(success.mean()), "mean_return": float(returns.mean()),

@@ -6,10 +6,11 @@ For each run directory (metrics.csv written by `her-lab train`): test success, t
 training episodes whose achieved goal (the object) moved 5 cm or more (``achieved_moved``),
 the share of replayed rewards that say "reached" (``reached_share``), the mean and spread of
 Q over the minibatches, in one figure of five panels, and a table of their means over epoch
-windows. ``--per-variant`` draws one line per variant (the mean over its seeds, epoch by epoch)
-in a band from its lowest to its highest seed, for grids too big to read seed by seed. Runs that log them add two panels: the share of training episodes that lifted the
+windows. Runs that log them add two panels: the share of training episodes that lifted the
 object 5 cm (``achieved_lifted``) and the share of replayed rewards that say "reached" for a
-goal in the air (``air_reached_share``).
+goal in the air (``air_reached_share``). ``--per-variant`` draws one line per variant (the mean
+over its seeds, epoch by epoch) in a band from its lowest to its highest seed, for grids too
+big to read seed by seed.
 """
 
 from __future__ import annotations
