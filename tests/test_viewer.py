@@ -472,6 +472,34 @@ def _open_settled(browser, url: str):
     return page, box, wait_until_steady(page, box)
 
 
+class _FramesPage:
+    """A stand-in for a playwright page whose screenshots are the given frames, in turn."""
+
+    def __init__(self, *frames: np.ndarray) -> None:
+        self.frames, self.shots = frames, 0
+
+    def screenshot(self, **_) -> bytes:
+        import imageio.v3 as iio
+
+        self.shots += 1
+        return iio.imwrite("<bytes>", self.frames[(self.shots - 1) % len(self.frames)], extension=".png")
+
+
+def test_wait_until_steady_returns_a_settled_frame_or_says_it_never_settled() -> None:
+    from her_lab.viewer.browser import NotSteady, wait_until_steady
+
+    scene = np.zeros((8, 8, 3), np.uint8)
+    scene[:, 4:] = 200
+    moved = np.roll(scene, 1, axis=1)
+    page = _FramesPage(moved, scene, scene)
+    np.testing.assert_array_equal(wait_until_steady(page, poll=0), scene)
+    assert page.shots == 3  # the first frame that agrees with the one before it
+    with pytest.raises(NotSteady, match="still changing"):
+        wait_until_steady(_FramesPage(scene, moved), timeout=0.05, poll=0.01)
+    with pytest.raises(NotSteady, match="blank"):
+        wait_until_steady(_FramesPage(np.zeros_like(scene)), timeout=0.05, poll=0.01)
+
+
 def _need_chromium() -> None:
     if not CHROMIUM.exists():
         pytest.skip("/usr/bin/chromium is missing (apt-get install -y chromium)")
@@ -536,8 +564,9 @@ def _only_the_block_moves(before: np.ndarray, settle_back, settle_forward, block
     """Step forward from a settled frame (``settle_forward`` returns the next settled frame):
     more than 150 px of the ``block`` mask must change and under 0.2% of ``rest``. Two tries,
     the second from ``settle_back()``: clean-clone runs once saw 1.9% (live) and once 2.9%
-    (export) of the pixels change away from the block, cause unknown; one try must pass.
-    ``after_each()`` runs after every step forward (a check that fails at once)."""
+    (export) of the pixels change away from the block, every edge shifted by about a pixel,
+    cause unknown; one try must pass. ``after_each()`` runs after every step forward (a check
+    of the camera or canvas that fails at once); a frame that never settles is NotSteady."""
     import imageio.v3 as iio
 
     failures = []
@@ -652,8 +681,11 @@ def test_browser_exported_html_shows_what_the_live_viewer_shows(rec: Recording, 
             seek_export(page, seconds)
             return wait_until_steady(page, box)
 
+        def canvas_stayed() -> None:  # a canvas moved or resized by the page would shift every edge
+            assert canvas_box(page) == box, f"the exported page's canvas moved: {box} -> {canvas_box(page)}"
+
         _only_the_block_moves(first, lambda: settled_at((s + 0.5) * moving.dt), lambda: settled_at((s + 2.5) * moving.dt),
-                              block, rest, tmp_path)
+                              block, rest, tmp_path, after_each=canvas_stayed)
     same = _as_canvas(first, live.shape)
     h, w = live.shape[0] - 60, live.shape[1] - PANEL_PX  # (not the panel nor the time bar)
     diff = np.abs(live[:h, :w].astype(np.float64) - same[:h, :w]).mean()

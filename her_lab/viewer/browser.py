@@ -62,18 +62,28 @@ def grab(page: Any, clip: dict[str, float] | None = None, timeout_ms: float = 12
     return iio.imread(page.screenshot(clip=clip, timeout=timeout_ms, animations="disabled"))[..., :3]
 
 
+class NotSteady(TimeoutError):
+    """The page was still changing (or blank) when the time ran out; a frame taken then
+    would compare as if the scene had moved."""
+
+
 def wait_until_steady(page: Any, clip: dict[str, float] | None = None, timeout: float = 240.0, poll: float = 5.0,
                       min_std: float = 10.0) -> np.ndarray:
     """Poll screenshots until the scene is drawn (some contrast) and two in a row agree,
     i.e. viser's fade-in and any pending updates are over; returns the last one.
     Software WebGL on a busy machine needs tens of seconds, and each screenshot slows
-    the page down, so it polls rarely."""
+    the page down, so it polls rarely. NotSteady after ``timeout`` seconds."""
     deadline, last = time.monotonic() + timeout, None
     while True:
         img = grab(page, clip)
-        steady = last is not None and np.abs(img.astype(np.int16) - last).max() <= 8
-        if (img.std() > min_std and steady) or time.monotonic() > deadline:
+        drawn = img.std() > min_std
+        change = None if last is None else int(np.abs(img.astype(np.int16) - last).max())
+        if drawn and change is not None and change <= 8:
             return img
+        if time.monotonic() > deadline:
+            state = "blank (no contrast)" if not drawn else f"still changing (by up to {change} of 255)"
+            raise NotSteady(f"the page was {state} after {timeout:.0f} s; software WebGL on a busy machine "
+                            f"is slow: retry on a quieter machine or with a longer timeout")
         last = img.astype(np.int16)
         time.sleep(poll)
 
