@@ -21,59 +21,34 @@ whose final_eval.json scores these episodes differently is reported, not hidden.
 from __future__ import annotations
 
 import argparse
-import functools
 import json
 import os
 from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-import gymnasium as gym  # noqa: E402
-
-from her_lab import runs as run_files  # noqa: E402
-from her_lab.diagnostics import policy_report, success_by_goal_height  # noqa: E402
-from her_lab.envs import make_env, make_vector_env, object_rest_height  # noqa: E402
-from her_lab.evaluate import goal_test_episodes  # noqa: E402
+from her_lab.diagnostics import policy_report  # noqa: E402
+from her_lab.envs import air_goal_rest_height  # noqa: E402
+from her_lab.evaluate import evaluate_checkpoint, goal_scores, zero_action_test_episodes  # noqa: E402
 from her_lab.record import record_episodes  # noqa: E402
-from her_lab.rollout import evaluation_episodes, zero_policy  # noqa: E402
-from her_lab.sweep import FINAL_EVAL  # noqa: E402
+from her_lab.sweep import BY_GOAL_HEIGHT, FINAL_EVAL  # noqa: E402
 
 DO_NOTHING = "do-nothing:"
 """With --test-goals, a "checkpoint" named do-nothing:ENV_ID scores the zero action instead."""
 
 
-@functools.cache
-def air_goals_rest_height(env_id: str) -> float | None:
-    """The object's height at rest on the table in ``env_id`` if the task sets goals in the air
-    (PickAndPlace), else None (Reach has no object, Push's goals are all on the table)."""
-    env = make_env(env_id)
-    try:
-        return object_rest_height(env) if getattr(env.unwrapped, "target_in_the_air", False) else None
-    finally:
-        env.close()
-
-
 def on_test_goals(checkpoint: Path | str, episodes: int) -> dict:
-    """Success on the final evaluation's episodes (``evaluate.goal_test_episodes`` in one env,
+    """Success on the final evaluation's episodes (``evaluate.evaluate_checkpoint`` in one env,
     eval seed 0, as ``sweep.evaluate_final`` plays them), split by goal height where the task
     sets goals in the air; ``final_eval`` is the run's cached score of them.
     ``checkpoint`` "do-nothing:ENV_ID" scores the zero action on the same episodes."""
     if str(checkpoint).startswith(DO_NOTHING):
-        env_id, cached = str(checkpoint)[len(DO_NOTHING):], None
-        envs = make_vector_env(env_id, 1, seed=0)
-        try:
-            eps = evaluation_episodes(envs, zero_policy(envs.single_action_space.shape[0]),
-                                      gym.spec(env_id).max_episode_steps, episodes, seed=0)
-        finally:
-            envs.close()
+        env_id = str(checkpoint)[len(DO_NOTHING):]
+        scores, cached = goal_scores(env_id, zero_action_test_episodes(env_id, episodes, seed=0)), None
     else:
-        ckpt = run_files.load_checkpoint(checkpoint)
-        env_id, cached = ckpt["env_id"], Path(checkpoint).parent / FINAL_EVAL
-        eps = goal_test_episodes(ckpt, episodes, seed=0, workers=1)
-    report = {"episodes": episodes, "success_rate": float(eps["success"].astype(float).mean())}
-    rest_height = air_goals_rest_height(env_id)
-    if rest_height is not None:
-        report.update(success_by_goal_height(eps["g"][:, 0], eps["success"], rest_height))
+        scores = evaluate_checkpoint(checkpoint, episodes, seed=0, workers=1)
+        cached = Path(checkpoint).parent / FINAL_EVAL
+    report = {key: scores[key] for key in ("episodes", "success_rate", *BY_GOAL_HEIGHT) if key in scores}
     if cached is not None and cached.exists() and json.loads(cached.read_text())["episodes"] == episodes:
         report["final_eval"] = json.loads(cached.read_text())["success_rate"]
     return report
@@ -130,7 +105,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{name:>28}: success {r['success_rate']:.2f}{by_goal_height(r)}{check}")
             continue
         recording = record_episodes(path, episodes=args.episodes, seed=args.seed)
-        reports[name] = r = policy_report(recording, rest_height=air_goals_rest_height(recording.env_id))
+        reports[name] = r = policy_report(recording, rest_height=air_goal_rest_height(recording.env_id))
         print(f"{name:>28}: saturated {r['saturated_share']:.2f}, gripper end spread {r['goal_spread_m']:.3f} m, "
               f"object moved in {r['object_moved']}/{r['episodes']}, success {r['success_rate']:.2f}{by_goal_height(r)}")
     goals = {"goals": "the final evaluation's"} if args.test_goals else {}

@@ -12,7 +12,8 @@ from typing import Any
 
 import numpy as np
 
-from her_lab.buffers import MOVED_METRES, goal_travel, in_the_air
+from her_lab.buffers import MOVED_METRES, goal_travel
+from her_lab.evaluate import success_by_goal_height
 from her_lab.record import Recording
 
 SATURATED = 0.99
@@ -28,23 +29,6 @@ def goal_spread(recording: Recording) -> float:
     """How much the gripper's final position varies across episodes (metres, mean std over
     x, y, z). Each episode has its own goal, so ~0 means the policy ignores the goal."""
     return float(recording.grip_pos[:, -1].std(axis=0).mean())
-
-
-def success_by_goal_height(goals: np.ndarray, success: np.ndarray, rest_height: float) -> dict[str, Any]:
-    """Success on the goals in the air (``buffers.in_the_air``: 5 cm or more above the object's
-    ``rest_height``, so a grip and a lift are needed) and on the others, apart, from each
-    episode's desired goal (E, goal_dim) and final success (E,): an agent that only pushes can
-    score at most the share of the others."""
-    if rest_height is None:
-        raise ValueError("success by goal height needs the object's rest height (envs.object_rest_height); "
-                         "this task has no object")
-    air = in_the_air(np.asarray(goals), rest_height)
-    success = np.asarray(success, dtype=float)
-    return {
-        "air_goals": int(air.sum()),
-        "success_air": float(success[air].mean()) if air.any() else None,
-        "success_table": float(success[~air].mean()) if (~air).any() else None,
-    }
 
 
 def policy_report(recording: Recording, rest_height: float | None = None) -> dict[str, Any]:
@@ -63,4 +47,4 @@ def policy_report(recording: Recording, rest_height: float | None = None) -> dic
     return report
 
 
-__all__ = ["SATURATED", "saturated_share", "goal_spread", "success_by_goal_height", "policy_report"]
+__all__ = ["SATURATED", "saturated_share", "goal_spread", "policy_report"]

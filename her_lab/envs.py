@@ -6,6 +6,7 @@ rest of the library sees plain arrays.
 
 from __future__ import annotations
 
+import functools
 import os
 import signal
 import sys
@@ -233,6 +234,18 @@ def object_rest_height(env: gym.Env) -> float | None:
     ``height_offset``, set when the env is built); None for a task without an object (Reach)."""
     base = env.unwrapped
     return float(base.height_offset) if getattr(base, "has_object", False) else None
+
+
+@functools.cache
+def air_goal_rest_height(env_id: str) -> float | None:
+    """The object's rest height (``object_rest_height``) if ``env_id`` sets some of its goals in
+    the air (FetchPickAndPlace's ``target_in_the_air``), else None: the height from which test
+    success is split by goal height (Reach has no object, Push's goals lie on the table)."""
+    env = make_env(env_id)
+    try:
+        return object_rest_height(env) if getattr(env.unwrapped, "target_in_the_air", False) else None
+    finally:
+        env.close()
 
 
 def env_dims(env: gym.Env) -> dict[str, int]:

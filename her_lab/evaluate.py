@@ -10,6 +10,7 @@ import numpy as np
 
 from her_lab import runs
 from her_lab.agents import load_ddpg_agent, load_goal_agent
+from her_lab.buffers import in_the_air
 from her_lab.ddpg import DDPG
 
 
@@ -37,9 +38,7 @@ def evaluate_checkpoint(checkpoint: Path | dict[str, Any], episodes: int = 10, s
         result = evaluate_ddpg(agent, env, episodes, seed)
         env.close()
         return {"env_id": ckpt["env_id"], "algo": "ddpg", **result}
-    from her_lab.rollout import episode_scores
-
-    return {"env_id": ckpt["env_id"], "algo": "her", **episode_scores(goal_test_episodes(ckpt, episodes, seed, workers))}
+    return {"env_id": ckpt["env_id"], "algo": "her", **goal_scores(ckpt["env_id"], goal_test_episodes(ckpt, episodes, seed, workers))}
 
 
 def goal_test_episodes(checkpoint: Path | dict[str, Any], episodes: int, seed: int = 0,
@@ -60,3 +59,48 @@ def goal_test_episodes(checkpoint: Path | dict[str, Any], episodes: int, seed: i
             return evaluation_episodes(envs, lambda o, g: agent.act(o, g), horizon, episodes, seed)
     finally:
         envs.close()
+
+
+def zero_action_test_episodes(env_id: str, episodes: int, seed: int = 0) -> dict[str, np.ndarray]:
+    """The all-zero action on the test episodes ``goal_test_episodes`` plays in one env: the
+    level an agent must clear to have learned anything (on PickAndPlace the block already sits
+    on some goals)."""
+    from her_lab.envs import make_vector_env
+    from her_lab.rollout import evaluation_episodes, zero_policy
+
+    envs = make_vector_env(env_id, 1, seed)
+    try:
+        zero = zero_policy(envs.single_action_space.shape[0])
+        return evaluation_episodes(envs, zero, gym.spec(env_id).max_episode_steps, episodes, seed)
+    finally:
+        envs.close()
+
+
+def goal_scores(env_id: str, eps: dict[str, np.ndarray]) -> dict[str, Any]:
+    """``rollout.episode_scores`` of test episodes and, where ``env_id`` sets goals in the air
+    (``envs.air_goal_rest_height``), the success on those and on the others apart."""
+    from her_lab.envs import air_goal_rest_height
+    from her_lab.rollout import episode_scores
+
+    scores: dict[str, Any] = episode_scores(eps)
+    rest_height = air_goal_rest_height(env_id)
+    if rest_height is not None:
+        scores.update(success_by_goal_height(eps["g"][:, 0], eps["success"], rest_height))
+    return scores
+
+
+def success_by_goal_height(goals: np.ndarray, success: np.ndarray, rest_height: float) -> dict[str, Any]:
+    """Success on the goals in the air (``buffers.in_the_air``: 5 cm or more above the object's
+    ``rest_height``, so a grip and a lift are needed) and on the others, apart, from each
+    episode's desired goal (E, goal_dim) and final success (E,): an agent that only pushes can
+    score at most the share of the others."""
+    if rest_height is None:
+        raise ValueError("success by goal height needs the object's rest height (envs.object_rest_height); "
+                         "this task has no object")
+    air = in_the_air(np.asarray(goals), rest_height)
+    success = np.asarray(success, dtype=float)
+    return {
+        "air_goals": int(air.sum()),
+        "success_air": float(success[air].mean()) if air.any() else None,
+        "success_table": float(success[~air].mean()) if (~air).any() else None,
+    }

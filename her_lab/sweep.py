@@ -6,7 +6,8 @@ run, as Ray tasks on this machine or on a Ray cluster, then statistics over seed
 A variant is a named bundle of `her-lab train` flags (``VARIANTS``). Each run lands in
 OUT/VARIANT-seedS/ (config.json with its exact command, metrics.csv, checkpoint.pt, the
 learning curve, train.log), and its final agent is evaluated on the same ``eval_episodes``
-test goals as every other run (eval seed 0), cached in final_eval.json. A sweep started
+test goals as every other run (eval seed 0), cached in final_eval.json (on PickAndPlace with
+the success on the goals in the air and on the others apart). A sweep started
 again skips finished runs and resumes killed ones from their last epoch. OUT/summary.json
 covers every finished run in OUT, this sweep's and earlier ones': per variant, each seed's
 final success, their IQM with a 95% bootstrap CI, and the env steps and wall-clock to 0.9;
@@ -211,38 +212,39 @@ def run_job(job: Job) -> dict[str, Any]:
         return {"name": job.name, "ok": False, "error": f"evaluation failed: {type(err).__name__}: {err}"}
 
 
+BY_GOAL_HEIGHT = ("air_goals", "success_air", "success_table")
+"""What ``evaluate.goal_scores`` adds on a task with goals in the air, kept beside the success rate."""
+
+
 def evaluate_final(job: Job) -> dict[str, Any]:
     """The final agent on ``eval_episodes`` deterministic test episodes (eval seed 0: the same
-    goals for every run), cached in run_dir/final_eval.json."""
+    goals for every run) and, on a task with goals in the air, its success on those and on the
+    others apart; cached in run_dir/final_eval.json."""
     from her_lab.evaluate import evaluate_checkpoint
 
     ckpt = runs.load_checkpoint(job.run_dir / runs.CHECKPOINT, job.env_id)
     result = evaluate_checkpoint(ckpt, job.eval_episodes, seed=0, workers=1)
     cached = {"epoch": int(ckpt["progress"]["epoch"]), "episodes": job.eval_episodes, "seed": 0,
-              "env_steps": int(ckpt["progress"]["env_steps"]), "success_rate": result["success_rate"]}
+              "env_steps": int(ckpt["progress"]["env_steps"]), "success_rate": result["success_rate"],
+              **{key: result[key] for key in BY_GOAL_HEIGHT if key in result}}
     runs.atomic_write_text(json.dumps(cached) + "\n", job.run_dir / FINAL_EVAL)
     return cached
 
 
 def do_nothing_success(env_id: str, out: Path, episodes: int) -> float:
     """The all-zero action's success on the same test goals (eval seed 0): the level a run
-    must clear to have learned anything. Cached in OUT/do_nothing.json."""
+    must clear to have learned anything. Cached in OUT/do_nothing.json, with the split by goal
+    height where the task has one."""
     cache = out / DO_NOTHING
     if cache.exists() and json.loads(cache.read_text())["episodes"] == episodes:
         return json.loads(cache.read_text())["success_rate"]
-    import gymnasium as gym
+    from her_lab.evaluate import goal_scores, zero_action_test_episodes
 
-    from her_lab.envs import make_vector_env
-    from her_lab.rollout import evaluate_goal_policy, zero_policy
-
-    envs = make_vector_env(env_id, 1, seed=0)
-    try:
-        zero = zero_policy(envs.single_action_space.shape[0])
-        rate = evaluate_goal_policy(envs, zero, gym.spec(env_id).max_episode_steps, episodes, seed=0)["success_rate"]
-    finally:
-        envs.close()
-    runs.atomic_write_text(json.dumps({"episodes": episodes, "seed": 0, "success_rate": rate}) + "\n", cache)
-    return rate
+    scores = goal_scores(env_id, zero_action_test_episodes(env_id, episodes, seed=0))
+    cached = {"episodes": episodes, "seed": 0, "success_rate": scores["success_rate"],
+              **{key: scores[key] for key in BY_GOAL_HEIGHT if key in scores}}
+    runs.atomic_write_text(json.dumps(cached) + "\n", cache)
+    return cached["success_rate"]
 
 
 # --------------------------------------------------------------------------- the grid on Ray
@@ -359,6 +361,10 @@ def summarise(env_id: str, jobs: Sequence[Job], out: Path, eval_episodes: int) -
             f"minutes_to_{LEVEL}": [_minutes(stats.steps_to_reach(m, LEVEL, key="wall_time")) for m in rows],
             "train_args": list(done[0][0].train_args),
         }
+        if all("air_goals" in r for _, r in done):  # runs evaluated before the split was cached have none
+            variants[variant].update({"air_goals": done[0][1]["air_goals"],
+                                      "success_air": [r["success_air"] for _, r in done],
+                                      "success_table": [r["success_table"] for _, r in done]})
     return {"backend": "ray", "env_id": env_id, "eval_episodes": eval_episodes, "eval_seed": 0,
             "level": LEVEL, "steps_to_level": "first epoch whose 3-epoch mean of 20-episode tests is >= level",
             "do_nothing_success": do_nothing_success(env_id, out, eval_episodes) if variants else None,
@@ -429,14 +435,22 @@ def sweep(env_id: str, variants: Sequence[str], seeds: Sequence[int], out: Path,
 
 def table(summary: dict[str, Any]) -> str:
     """The summary as a markdown table: IQM [95% CI] and every seed's number."""
-    def cells(values: list, fmt: Any) -> str:
-        return " · ".join("never" if v is None else fmt(v) for v in values)
+    def cells(values: list, fmt: Any, none: str = "never") -> str:
+        return " · ".join(none if v is None else fmt(v) for v in values)
 
+    split = any("air_goals" in s for s in summary["variants"].values())
     lines = [f"| variant | seeds | final success ({summary['eval_episodes']} episodes) | IQM [95% CI] "
-             f"| env steps to {LEVEL} | minutes to {LEVEL} |", "|---|---|---|---|---|---|"]
+             + ("| on the goals in the air | on the others " if split else "")
+             + f"| env steps to {LEVEL} | minutes to {LEVEL} |", "|---|---|---|---|---|---|" + "---|---|" * split]
     for variant, s in summary["variants"].items():
+        by_height = ""
+        if split:
+            n_air = s.get("air_goals")
+            by_height = ("| - | - " if n_air is None else
+                         f"| {cells(s['success_air'], '{:.2f}'.format, '-')} ({n_air}) "
+                         f"| {cells(s['success_table'], '{:.2f}'.format, '-')} ({summary['eval_episodes'] - n_air}) ")
         lines.append(f"| `{variant}` | {', '.join(map(str, s['seeds']))} | {cells(s['final_success'], '{:.2f}'.format)} "
-                     f"| {s['iqm']:.2f} [{s['ci_low']:.2f}, {s['ci_high']:.2f}] "
+                     f"| {s['iqm']:.2f} [{s['ci_low']:.2f}, {s['ci_high']:.2f}] {by_height}"
                      f"| {cells(s[f'steps_to_{LEVEL}'], lambda v: f'{v / 1000:.0f}k')} "
                      f"| {cells(s[f'minutes_to_{LEVEL}'], '{:.1f}'.format)} |")
     if summary.get("do_nothing_success") is not None:

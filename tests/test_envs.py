@@ -254,6 +254,18 @@ def test_acting_runs_on_one_torch_thread_and_restores_the_count():
         torch.set_num_threads(before)
 
 
+def test_air_goal_rest_height_only_where_goals_can_be_in_the_air():
+    """PickAndPlace sets goals in the air: its split starts at the block's rest height; Push's
+    goals lie on the table and Reach has no object: no split."""
+    from her_lab.envs import air_goal_rest_height, object_rest_height
+    env = make_env("FetchPickAndPlace-v4")
+    try:
+        assert air_goal_rest_height("FetchPickAndPlace-v4") == object_rest_height(env)
+    finally:
+        env.close()
+    assert air_goal_rest_height("FetchPush-v4") is None and air_goal_rest_height("FetchReach-v4") is None
+
+
 def test_object_rest_height_is_where_the_block_starts():
     """PickAndPlace's block starts at rest on the table, at its height_offset; Reach has no object."""
     from her_lab.envs import object_rest_height

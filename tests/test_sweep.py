@@ -108,6 +108,42 @@ def test_a_sweep_for_more_seeds_summarises_the_runs_already_in_out(tmp_path):
     assert [j.name for j in with_earlier_runs(jobs, tmp_path)] == ["default-seed0", "default-seed3", "none-seed0"]
 
 
+def test_final_eval_keeps_the_goal_height_split_and_the_table_shows_it(tmp_path):
+    """A PickAndPlace run's final_eval.json (and the zero action's do_nothing.json) carry the
+    success on the goals in the air and on the others, as `her-lab eval` scores them; the
+    summary lists them per seed and the table gains their columns."""
+    import shutil
+
+    from her_lab.evaluate import evaluate_checkpoint
+    from her_lab.sweep import do_nothing_success, evaluate_final, summarise, table
+
+    jobs = plan("FetchPickAndPlace-v4", ["default"], [1], tmp_path, eval_episodes=4, epochs=70)
+    jobs[0].run_dir.mkdir()
+    shutil.copyfile(ROOT / "assets" / "checkpoints" / "FetchPickAndPlace-v4.pt", jobs[0].run_dir / runs.CHECKPOINT)
+    runs.write_metrics([{"epoch": 70, "env_steps": 560_000, "test_success": 1.0, "wall_time": 60.0}],
+                       jobs[0].run_dir / runs.METRICS)
+    cached = evaluate_final(jobs[0])
+    scored = evaluate_checkpoint(jobs[0].run_dir / runs.CHECKPOINT, 4, seed=0, workers=1)
+    assert {k: cached[k] for k in ("success_rate", "air_goals", "success_air", "success_table")} == {
+        k: scored[k] for k in ("success_rate", "air_goals", "success_air", "success_table")}
+    assert json.loads((jobs[0].run_dir / FINAL_EVAL).read_text()) == cached
+    n_air = cached["air_goals"]
+    assert 0 < n_air < 4  # eval seed 0's first four goals lie on both sides
+    rate = (cached["success_air"] * n_air + cached["success_table"] * (4 - n_air)) / 4
+    assert rate == pytest.approx(cached["success_rate"])
+
+    assert 0 <= do_nothing_success("FetchPickAndPlace-v4", tmp_path, 4) <= 1
+    assert json.loads((tmp_path / "do_nothing.json").read_text())["air_goals"] == n_air  # the same goals
+    s = summarise("FetchPickAndPlace-v4", jobs, tmp_path, 4)["variants"]["default"]
+    assert (s["air_goals"], s["success_air"], s["success_table"]) == (n_air, [cached["success_air"]],
+                                                                       [cached["success_table"]])
+    text = table({"eval_episodes": 4, "variants": {"default": s, "older": {k: v for k, v in s.items()
+                                                                          if k not in ("air_goals",)}}})
+    assert "| on the goals in the air | on the others |" in text
+    assert f"{cached['success_air']:.2f} ({n_air}) | {cached['success_table']:.2f} ({4 - n_air})" in text
+    assert "| `older` | 1 | " in text and "| - | - |" in text  # a run from before the split
+
+
 # --------------------------------------------------------------------------- a real grid on Ray
 @pytest.mark.slow
 def test_sweep_grid_on_local_ray_resumes_after_a_kill(tmp_path):
