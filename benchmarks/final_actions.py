@@ -29,9 +29,9 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 from her_lab.diagnostics import policy_report  # noqa: E402
 from her_lab.envs import air_goal_rest_height  # noqa: E402
-from her_lab.evaluate import evaluate_checkpoint, goal_scores, zero_action_test_episodes  # noqa: E402
+from her_lab.evaluate import evaluate_checkpoint, goal_height_split, goal_scores, zero_action_test_episodes  # noqa: E402
 from her_lab.record import record_episodes  # noqa: E402
-from her_lab.sweep import BY_GOAL_HEIGHT, FINAL_EVAL  # noqa: E402
+from her_lab.sweep import FINAL_EVAL  # noqa: E402
 
 DO_NOTHING = "do-nothing:"
 """With --test-goals, a "checkpoint" named do-nothing:ENV_ID scores the zero action instead."""
@@ -47,8 +47,10 @@ def on_test_goals(checkpoint: Path | str, episodes: int) -> dict:
         scores, cached = goal_scores(env_id, zero_action_test_episodes(env_id, episodes, seed=0)), None
     else:
         scores = evaluate_checkpoint(checkpoint, episodes, seed=0, workers=1)
+        if scores["algo"] != "her":
+            raise ValueError(f"{checkpoint} is a DDPG agent of {scores['env_id']}: --test-goals scores goal agents")
         cached = Path(checkpoint).parent / FINAL_EVAL
-    report = {key: scores[key] for key in ("episodes", "success_rate", *BY_GOAL_HEIGHT) if key in scores}
+    report = {"episodes": scores["episodes"], "success_rate": scores["success_rate"], **goal_height_split(scores)}
     if cached is not None and cached.exists() and json.loads(cached.read_text())["episodes"] == episodes:
         report["final_eval"] = json.loads(cached.read_text())["success_rate"]
     return report
@@ -97,7 +99,10 @@ def main(argv: list[str] | None = None) -> int:
             parser.error(f"{path}: the zero action is scored only with --test-goals")
         if args.test_goals:
             name = "do-nothing" if str(path).startswith(DO_NOTHING) else name
-            reports[name] = r = on_test_goals(path, args.episodes)
+            try:
+                reports[name] = r = on_test_goals(path, args.episodes)
+            except ValueError as err:  # (before --out is written)
+                parser.error(str(err))
             check = ""
             if "final_eval" in r:
                 check = (", as in final_eval.json" if r["final_eval"] == r["success_rate"] else

@@ -87,6 +87,22 @@ def in_the_air(goals: np.ndarray, rest_height: float | None) -> np.ndarray:
     return np.asarray(goals)[..., 2] >= rest_height + LIFTED_METRES
 
 
+def success_by_goal_height(goals: np.ndarray, success: np.ndarray, rest_height: float) -> dict[str, Any]:
+    """Success on the goals in the air (``in_the_air``: a grip and a lift are needed) and on the
+    others, apart, from each episode's desired goal (E, goal_dim) and final success (E,): an
+    agent that only pushes can score at most the share of the others."""
+    if rest_height is None:
+        raise ValueError("success by goal height needs the object's rest height (envs.object_rest_height); "
+                         "this task has no object")
+    air = in_the_air(np.asarray(goals), rest_height)
+    success = np.asarray(success, dtype=float)
+    return {
+        "air_goals": int(air.sum()),
+        "success_air": float(success[air].mean()) if air.any() else None,
+        "success_table": float(success[~air].mean()) if (~air).any() else None,
+    }
+
+
 class EpisodeBuffer:
     """Whole episodes of a goal env, ring-buffered; capacity counted in transitions.
 

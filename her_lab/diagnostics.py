@@ -12,8 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from her_lab.buffers import MOVED_METRES, goal_travel
-from her_lab.evaluate import success_by_goal_height
+from her_lab.buffers import MOVED_METRES, goal_travel, success_by_goal_height
 from her_lab.record import Recording
 
 SATURATED = 0.99

@@ -10,7 +10,8 @@ test goals as every other run (eval seed 0), cached in final_eval.json (on PickA
 the success on the goals in the air and on the others apart). A sweep started
 again skips finished runs and resumes killed ones from their last epoch. OUT/summary.json
 covers every finished run in OUT, this sweep's and earlier ones': per variant, each seed's
-final success, their IQM with a 95% bootstrap CI, and the env steps and wall-clock to 0.9;
+final success (and, on PickAndPlace, on the goals in the air and on the others), their IQM
+with a 95% bootstrap CI, and the env steps and wall-clock to 0.9;
 OUT/summary.png the median success with its interquartile band over env steps.
 
 With no ``--address`` a local Ray runs one run per core (``cpus_per_run`` = 1: one env
@@ -212,39 +213,43 @@ def run_job(job: Job) -> dict[str, Any]:
         return {"name": job.name, "ok": False, "error": f"evaluation failed: {type(err).__name__}: {err}"}
 
 
-BY_GOAL_HEIGHT = ("air_goals", "success_air", "success_table")
-"""What ``evaluate.goal_scores`` adds on a task with goals in the air, kept beside the success rate."""
-
-
 def evaluate_final(job: Job) -> dict[str, Any]:
     """The final agent on ``eval_episodes`` deterministic test episodes (eval seed 0: the same
     goals for every run) and, on a task with goals in the air, its success on those and on the
     others apart; cached in run_dir/final_eval.json."""
-    from her_lab.evaluate import evaluate_checkpoint
+    from her_lab.evaluate import evaluate_checkpoint, goal_height_split
 
     ckpt = runs.load_checkpoint(job.run_dir / runs.CHECKPOINT, job.env_id)
     result = evaluate_checkpoint(ckpt, job.eval_episodes, seed=0, workers=1)
     cached = {"epoch": int(ckpt["progress"]["epoch"]), "episodes": job.eval_episodes, "seed": 0,
               "env_steps": int(ckpt["progress"]["env_steps"]), "success_rate": result["success_rate"],
-              **{key: result[key] for key in BY_GOAL_HEIGHT if key in result}}
+              **goal_height_split(result)}
     runs.atomic_write_text(json.dumps(cached) + "\n", job.run_dir / FINAL_EVAL)
     return cached
 
 
 def do_nothing_success(env_id: str, out: Path, episodes: int) -> float:
     """The all-zero action's success on the same test goals (eval seed 0): the level a run
-    must clear to have learned anything. Cached in OUT/do_nothing.json, with the split by goal
-    height where the task has one."""
-    cache = out / DO_NOTHING
-    if cache.exists() and json.loads(cache.read_text())["episodes"] == episodes:
-        return json.loads(cache.read_text())["success_rate"]
-    from her_lab.evaluate import goal_scores, zero_action_test_episodes
+    must clear to have learned anything."""
+    return do_nothing(env_id, out, episodes)["success_rate"]
 
+
+def do_nothing(env_id: str, out: Path, episodes: int) -> dict[str, Any]:
+    """The all-zero action's scores on the same test goals (eval seed 0), with its success on
+    the goals in the air and on the others where the task has both; cached in OUT/do_nothing.json."""
+    from her_lab.envs import air_goal_rest_height
+    from her_lab.evaluate import goal_height_split, goal_scores, zero_action_test_episodes
+
+    cache = out / DO_NOTHING
+    if cache.exists():
+        cached = json.loads(cache.read_text())
+        split_known = "air_goals" in cached or air_goal_rest_height(env_id) is None
+        if cached["episodes"] == episodes and split_known:
+            return cached
     scores = goal_scores(env_id, zero_action_test_episodes(env_id, episodes, seed=0))
-    cached = {"episodes": episodes, "seed": 0, "success_rate": scores["success_rate"],
-              **{key: scores[key] for key in BY_GOAL_HEIGHT if key in scores}}
+    cached = {"episodes": episodes, "seed": 0, "success_rate": scores["success_rate"], **goal_height_split(scores)}
     runs.atomic_write_text(json.dumps(cached) + "\n", cache)
-    return cached["success_rate"]
+    return cached
 
 
 # --------------------------------------------------------------------------- the grid on Ray
@@ -343,6 +348,8 @@ def with_earlier_runs(jobs: Sequence[Job], out: Path) -> list[Job]:
 
 def summarise(env_id: str, jobs: Sequence[Job], out: Path, eval_episodes: int) -> dict[str, Any]:
     """summary.json's content from the run directories (finished runs only)."""
+    from her_lab.evaluate import goal_height_split
+
     variants: dict[str, Any] = {}
     for variant in dict.fromkeys(j.variant for j in jobs):
         done = [(j, finished(j)) for j in jobs if j.variant == variant]
@@ -361,13 +368,16 @@ def summarise(env_id: str, jobs: Sequence[Job], out: Path, eval_episodes: int) -
             f"minutes_to_{LEVEL}": [_minutes(stats.steps_to_reach(m, LEVEL, key="wall_time")) for m in rows],
             "train_args": list(done[0][0].train_args),
         }
-        if all("air_goals" in r for _, r in done):  # runs evaluated before the split was cached have none
-            variants[variant].update({"air_goals": done[0][1]["air_goals"],
-                                      "success_air": [r["success_air"] for _, r in done],
-                                      "success_table": [r["success_table"] for _, r in done]})
+        split = [r for _, r in done if "air_goals" in r]
+        if split:  # (None for a seed whose final_eval.json holds no split)
+            variants[variant].update({"air_goals": split[0]["air_goals"],
+                                      "success_air": [r.get("success_air") for _, r in done],
+                                      "success_table": [r.get("success_table") for _, r in done]})
+    idle = do_nothing(env_id, out, eval_episodes) if variants else {}
     return {"backend": "ray", "env_id": env_id, "eval_episodes": eval_episodes, "eval_seed": 0,
             "level": LEVEL, "steps_to_level": "first epoch whose 3-epoch mean of 20-episode tests is >= level",
-            "do_nothing_success": do_nothing_success(env_id, out, eval_episodes) if variants else None,
+            "do_nothing_success": idle.get("success_rate"),
+            **({"do_nothing_by_goal_height": goal_height_split(idle)} if "air_goals" in idle else {}),
             "variants": variants}
 
 
@@ -454,7 +464,10 @@ def table(summary: dict[str, Any]) -> str:
                      f"| {cells(s[f'steps_to_{LEVEL}'], lambda v: f'{v / 1000:.0f}k')} "
                      f"| {cells(s[f'minutes_to_{LEVEL}'], '{:.1f}'.format)} |")
     if summary.get("do_nothing_success") is not None:
-        lines.append(f"\ndo nothing (zero action) on the same test goals: {summary['do_nothing_success']:.2f}")
+        idle = summary.get("do_nothing_by_goal_height")
+        apart = "" if idle is None else (f" ({cells([idle['success_air']], '{:.2f}'.format, '-')} on the goals in the air, "
+                                         f"{cells([idle['success_table']], '{:.2f}'.format, '-')} on the others)")
+        lines.append(f"\ndo nothing (zero action) on the same test goals: {summary['do_nothing_success']:.2f}{apart}")
     return "\n".join(lines)
 
 

@@ -271,20 +271,30 @@ def test_final_actions_on_the_test_goals_replays_the_final_evaluation(tmp_path):
     file apart."""
     import shutil
 
-    from her_lab.evaluate import evaluate_checkpoint
-    run_dir = tmp_path / "preset-seed1"
+    from her_lab.sweep import evaluate_final, plan
+    job = plan("FetchPickAndPlace-v4", ["default"], [1], tmp_path, epochs=70, eval_episodes=4)[0]
+    run_dir = job.run_dir
     run_dir.mkdir()
     shutil.copyfile(ROOT / "assets" / "checkpoints" / "FetchPickAndPlace-v4.pt", run_dir / "checkpoint.pt")
-    expected = evaluate_checkpoint(run_dir / "checkpoint.pt", 4, seed=0, workers=1)["success_rate"]
-    (run_dir / "final_eval.json").write_text(json.dumps({"episodes": 4, "seed": 0, "success_rate": 0.123}))
+    final_eval = evaluate_final(job)  # what a sweep caches for this run
     out = tmp_path / "by_height.json"
     proc = run("benchmarks.final_actions", str(run_dir / "checkpoint.pt"), "--test-goals", "--episodes", "4",
                "--out", str(out))
     assert proc.returncode == 0, proc.stderr
     data = json.loads(out.read_text())
-    r = data["runs"]["preset-seed1"]
-    assert (data["seed"], data["episodes"], r["success_rate"], r["final_eval"]) == (0, 4, expected, 0.123)
-    assert 0 <= r["air_goals"] <= 4 and "NOT final_eval.json's 0.12" in proc.stdout
+    r = data["runs"][run_dir.name]
+    assert (data["seed"], data["episodes"]) == (0, 4) and "as in final_eval.json" in proc.stdout
+    assert {k: r[k] for k in ("success_rate", "air_goals", "success_air", "success_table")} == {
+        k: final_eval[k] for k in ("success_rate", "air_goals", "success_air", "success_table")}
+    assert r["air_goals"] == 3  # of eval seed 0's first four goals in one env, three are in the air
+    (run_dir / "final_eval.json").write_text(json.dumps({"episodes": 4, "seed": 0, "success_rate": 0.123}))
+    proc = run("benchmarks.final_actions", str(run_dir / "checkpoint.pt"), "--test-goals", "--episodes", "4",
+               "--out", str(out))
+    assert proc.returncode == 0 and "NOT final_eval.json's 0.12" in proc.stdout
+    assert json.loads(out.read_text())["runs"][run_dir.name]["final_eval"] == 0.123
+    proc = run("benchmarks.final_actions", str(ROOT / "assets" / "checkpoints" / "pendulum-ddpg.pt"), "--test-goals",
+               "--out", str(tmp_path / "ddpg.json"))
+    assert proc.returncode == 2 and "scores goal agents" in proc.stderr and not (tmp_path / "ddpg.json").exists()
     # a recorded-episodes run cannot be added to a test-goals file, nor the other way round
     proc = run("benchmarks.final_actions", str(run_dir / "checkpoint.pt"), "--episodes", "4", "--seed", "0",
                "--out", str(out), "--update")
@@ -297,6 +307,6 @@ def test_final_actions_on_the_test_goals_replays_the_final_evaluation(tmp_path):
                "--out", str(out), "--update")
     assert proc.returncode == 0, proc.stderr
     idle = json.loads(out.read_text())["runs"]["do-nothing"]
-    assert idle["air_goals"] == r["air_goals"] and idle["success_air"] in (0.0, None) and "final_eval" not in idle
+    assert idle["air_goals"] == r["air_goals"] and idle["success_air"] == 0.0 and "final_eval" not in idle
     proc = run("benchmarks.final_actions", "do-nothing:FetchPickAndPlace-v4", "--out", str(tmp_path / "x.json"))
     assert proc.returncode == 2 and "only with --test-goals" in proc.stderr

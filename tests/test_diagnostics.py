@@ -44,9 +44,8 @@ def test_a_goal_seeking_policy_is_neither():
 def test_success_by_goal_height_splits_the_air_goals_from_the_table_ones():
     """Success counted on the goals 5 cm or more above the block's rest height and on the
     others apart, each from its own episodes."""
-    from her_lab.buffers import in_the_air
+    from her_lab.buffers import in_the_air, success_by_goal_height
     from her_lab.envs import make_env, object_rest_height
-    from her_lab.evaluate import success_by_goal_height
 
     still = _Scripted(lambda o, g: np.zeros((len(o), 4), dtype=np.float32))
     rec = record_episodes(still, "FetchPickAndPlace-v4", episodes=12, seed=0)

@@ -109,9 +109,9 @@ def test_a_sweep_for_more_seeds_summarises_the_runs_already_in_out(tmp_path):
 
 
 def test_final_eval_keeps_the_goal_height_split_and_the_table_shows_it(tmp_path):
-    """A PickAndPlace run's final_eval.json (and the zero action's do_nothing.json) carry the
-    success on the goals in the air and on the others, as `her-lab eval` scores them; the
-    summary lists them per seed and the table gains their columns."""
+    """A PickAndPlace run's final_eval.json (and the zero action's do_nothing.json) keep the
+    success on the goals in the air and on the others, adding up to the success rate; the
+    summary lists them per seed (None for a seed without them) and the table gains their columns."""
     import shutil
 
     from her_lab.evaluate import evaluate_checkpoint
@@ -132,16 +132,22 @@ def test_final_eval_keeps_the_goal_height_split_and_the_table_shows_it(tmp_path)
     rate = (cached["success_air"] * n_air + cached["success_table"] * (4 - n_air)) / 4
     assert rate == pytest.approx(cached["success_rate"])
 
-    assert 0 <= do_nothing_success("FetchPickAndPlace-v4", tmp_path, 4) <= 1
-    assert json.loads((tmp_path / "do_nothing.json").read_text())["air_goals"] == n_air  # the same goals
-    s = summarise("FetchPickAndPlace-v4", jobs, tmp_path, 4)["variants"]["default"]
+    (tmp_path / "do_nothing.json").write_text(json.dumps({"episodes": 4, "seed": 0, "success_rate": 0.0}))
+    idle_rate = do_nothing_success("FetchPickAndPlace-v4", tmp_path, 4)  # a cache without the split: played again
+    idle = json.loads((tmp_path / "do_nothing.json").read_text())
+    assert idle["air_goals"] == n_air and idle["success_air"] == 0.0 and idle["success_rate"] == idle_rate
+    summary = summarise("FetchPickAndPlace-v4", jobs, tmp_path, 4)
+    s = summary["variants"]["default"]
     assert (s["air_goals"], s["success_air"], s["success_table"]) == (n_air, [cached["success_air"]],
                                                                        [cached["success_table"]])
-    text = table({"eval_episodes": 4, "variants": {"default": s, "older": {k: v for k, v in s.items()
-                                                                          if k not in ("air_goals",)}}})
+    assert summary["do_nothing_by_goal_height"]["success_air"] == 0.0
+    older = {k: v for k, v in s.items() if k not in ("air_goals", "success_air", "success_table")}
+    text = table({**summary, "variants": {"default": s, "older": older}})
     assert "| on the goals in the air | on the others |" in text
     assert f"{cached['success_air']:.2f} ({n_air}) | {cached['success_table']:.2f} ({4 - n_air})" in text
-    assert "| `older` | 1 | " in text and "| - | - |" in text  # a run from before the split
+    assert "| `older` | 1 | " in text and "| - | - |" in text  # runs evaluated without the split
+    assert all(line.count("|") == text.splitlines()[0].count("|") for line in text.splitlines() if line.startswith("|"))
+    assert "0.00 on the goals in the air" in text.splitlines()[-1]
 
 
 # --------------------------------------------------------------------------- a real grid on Ray

@@ -563,10 +563,10 @@ def _only_the_block_moves(before: np.ndarray, settle_back, settle_forward, block
                           tmp_path, after_each=None) -> None:
     """Step forward from a settled frame (``settle_forward`` returns the next settled frame):
     more than 150 px of the ``block`` mask must change and under 0.2% of ``rest``. Two tries,
-    the second from ``settle_back()``: clean-clone runs once saw 1.9% (live) and once 2.9%
-    (export) of the pixels change away from the block, every edge shifted by about a pixel,
-    cause unknown; one try must pass. ``after_each()`` runs after every step forward (a check
-    of the camera or canvas that fails at once); a frame that never settles is NotSteady."""
+    the second from ``settle_back()``, one of which must pass: now and then 2-3% of the pixels
+    away from the block change, every edge shifted by about a pixel, cause unknown.
+    ``after_each()`` runs after every step forward (a check of the camera or canvas that fails
+    at once); a frame that never settles is NotSteady."""
     import imageio.v3 as iio
 
     failures = []

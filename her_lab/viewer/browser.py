@@ -81,7 +81,8 @@ def wait_until_steady(page: Any, clip: dict[str, float] | None = None, timeout: 
         if drawn and change is not None and change <= 8:
             return img
         if time.monotonic() > deadline:
-            state = "blank (no contrast)" if not drawn else f"still changing (by up to {change} of 255)"
+            state = ("blank (no contrast)" if not drawn else "drawn once, never compared" if change is None
+                     else f"still changing (by up to {change} of 255)")
             raise NotSteady(f"the page was {state} after {timeout:.0f} s; software WebGL on a busy machine "
                             f"is slow: retry on a quieter machine or with a longer timeout")
         last = img.astype(np.int16)
