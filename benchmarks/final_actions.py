@@ -27,6 +27,7 @@ from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
+from her_lab import runs as run_files  # noqa: E402
 from her_lab.diagnostics import policy_report  # noqa: E402
 from her_lab.envs import air_goal_rest_height  # noqa: E402
 from her_lab.evaluate import evaluate_checkpoint, goal_height_split, goal_scores, zero_action_test_episodes  # noqa: E402
@@ -46,9 +47,10 @@ def on_test_goals(checkpoint: Path | str, episodes: int) -> dict:
         env_id = str(checkpoint)[len(DO_NOTHING):]
         scores, cached = goal_scores(env_id, zero_action_test_episodes(env_id, episodes, seed=0)), None
     else:
-        scores = evaluate_checkpoint(checkpoint, episodes, seed=0, workers=1)
-        if scores["algo"] != "her":
-            raise ValueError(f"{checkpoint} is a DDPG agent of {scores['env_id']}: --test-goals scores goal agents")
+        ckpt = run_files.load_checkpoint(checkpoint)
+        if ckpt["algo"] != "her":  # (refused before its episodes are played)
+            raise ValueError(f"{checkpoint} is a DDPG agent of {ckpt['env_id']}: --test-goals scores goal agents")
+        scores = evaluate_checkpoint(ckpt, episodes, seed=0, workers=1)
         cached = Path(checkpoint).parent / FINAL_EVAL
     report = {"episodes": scores["episodes"], "success_rate": scores["success_rate"], **goal_height_split(scores)}
     if cached is not None and cached.exists() and json.loads(cached.read_text())["episodes"] == episodes:
