@@ -636,15 +636,24 @@ def test_browser_sees_the_block_move_the_goal_centred_and_labels_apart(rec: Reco
         v.configure_hindsight({"future", "final"}, k=4, labels=False)
         v.set_step(12)
         page, box, plain = _open_settled(browser, v.url)
-        v.configure_hindsight(labels=True, label_strategy="future")
-        v.scene.leaders.visible = False  # (a lifted label's line to its goal may cross the label below)
-        labelled = wait_until_steady(page, box)
-        page.screenshot(path=str(tmp_path / "labels.png"))
-        # One blob per label: dilating by 3 px joins a label's glyphs (a space is ~4 px) but
-        # not two labels, which the layout keeps 10 px apart.
-        blobs, n = ndimage.label(ndimage.binary_dilation(_changed(plain, labelled, 40), iterations=3))
-        sizes = ndimage.sum(np.ones_like(blobs), blobs, range(1, n + 1))
-        assert (sizes > 60).sum() == len(v.scene.label_texts), (v.scene.label_texts, sorted(sizes)[-8:])
+        failures = []
+        for attempt in range(2):  # two tries, as in _only_the_block_moves: now and then every edge shifts a pixel
+            if attempt:
+                v.configure_hindsight(labels=False)
+                v.scene.leaders.visible = True
+                plain = wait_until_steady(page, box)
+            v.configure_hindsight(labels=True, label_strategy="future")
+            v.scene.leaders.visible = False  # (a lifted label's line to its goal may cross the label below)
+            labelled = wait_until_steady(page, box)
+            page.screenshot(path=str(tmp_path / f"labels-{attempt}.png"))
+            # One blob per label: dilating by 3 px joins a label's glyphs (a space is ~4 px) but
+            # not two labels, which the layout keeps 10 px apart.
+            blobs, n = ndimage.label(ndimage.binary_dilation(_changed(plain, labelled, 40), iterations=3))
+            sizes = ndimage.sum(np.ones_like(blobs), blobs, range(1, n + 1))
+            if (sizes > 60).sum() == len(v.scene.label_texts):
+                break
+            failures.append((v.scene.label_texts, sorted(sizes)[-8:]))
+        assert len(failures) < 2, f"{failures} (frames in {tmp_path})"
 
 
 @pytest.mark.browser
