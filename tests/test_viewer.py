@@ -461,11 +461,12 @@ PANEL_PX = 360  # the live viewer's panel floats over the right of the canvas
 
 
 def _open_settled(browser, url: str):
-    """A page on ``url`` at SMALL, drawn, notifications gone: (page, canvas box, its first settled frame)."""
-    from her_lab.viewer.browser import canvas_box, dismiss_notifications, wait_until_steady
+    """A page on ``url`` at SMALL and one canvas resolution, drawn, notifications gone:
+    (page, canvas box, its first settled frame)."""
+    from her_lab.viewer.browser import at_one_resolution, canvas_box, dismiss_notifications, wait_until_steady
 
     page = browser.new_page(viewport=SMALL)
-    page.goto(url)
+    page.goto(at_one_resolution(url))
     box = canvas_box(page)
     wait_until_steady(page, box)
     dismiss_notifications(page)
@@ -498,6 +499,14 @@ def test_wait_until_steady_returns_a_settled_frame_or_says_it_never_settled() ->
         wait_until_steady(_FramesPage(scene, moved), timeout=0.05, poll=0.01)
     with pytest.raises(NotSteady, match="blank"):
         wait_until_steady(_FramesPage(np.zeros_like(scene)), timeout=0.05, poll=0.01)
+
+
+def test_pages_to_compare_are_opened_at_one_canvas_resolution() -> None:
+    from her_lab.viewer.browser import at_one_resolution
+
+    assert at_one_resolution("http://127.0.0.1:8080") == "http://127.0.0.1:8080?fixedDpr=1"
+    assert at_one_resolution("file:///tmp/replay.html") == "file:///tmp/replay.html?fixedDpr=1"
+    assert at_one_resolution("http://localhost:8080/?a=1#x") == "http://localhost:8080/?a=1&fixedDpr=1#x"
 
 
 def _need_chromium() -> None:
@@ -559,33 +568,26 @@ def _where(mask: np.ndarray) -> str:
             f"centre ({xs.mean():.0f}, {ys.mean():.0f})")
 
 
-def _only_the_block_moves(before: np.ndarray, settle_back, settle_forward, block: np.ndarray, rest: np.ndarray,
-                          tmp_path, after_each=None) -> None:
-    """Step forward from a settled frame (``settle_forward`` returns the next settled frame):
-    more than 150 px of the ``block`` mask must change and under 0.2% of ``rest``. Two tries,
-    the second from ``settle_back()``, one of which must pass: now and then 2-3% of the pixels
-    away from the block change, every edge shifted by about a pixel, cause unknown.
-    ``after_each()`` runs after every step forward (a check of the camera or canvas that fails
-    at once); a frame that never settles is NotSteady."""
+def _view_stayed(page, resolution: tuple[int, int], also=None) -> None:
+    """Fail at once if the canvas was redrawn at another resolution (or ``also()`` fails):
+    either would move every edge by a pixel, which would read as the scene changing."""
+    from her_lab.viewer.browser import canvas_resolution
+
+    assert canvas_resolution(page) == resolution, f"the canvas resolution changed: {resolution} -> {canvas_resolution(page)}"
+    if also is not None:
+        also()
+
+
+def _only_the_block_moves(before: np.ndarray, after: np.ndarray, block: np.ndarray, rest: np.ndarray, tmp_path) -> None:
+    """Between two settled frames more than 150 px of the ``block`` mask changed and under
+    0.2% of ``rest``."""
     import imageio.v3 as iio
 
-    failures = []
-    for attempt in range(2):
-        if attempt:
-            before = settle_back()
-        after = settle_forward()
-        iio.imwrite(tmp_path / f"before-{attempt}.png", before)
-        iio.imwrite(tmp_path / f"after-{attempt}.png", after)
-        if after_each is not None:
-            after_each()
-        changed = _changed(before, after)
-        if changed[block].sum() <= 150:
-            failures.append(f"the block's screen region did not change ({changed[block].sum()} px)")
-        elif changed[rest].mean() >= 0.002:
-            failures.append(f"pixels away from the block changed: {_where(changed & rest)}")
-        else:
-            break
-    assert len(failures) < 2, f"{failures} (frames in {tmp_path})"
+    iio.imwrite(tmp_path / "before.png", before)
+    iio.imwrite(tmp_path / "after.png", after)
+    changed = _changed(before, after)
+    assert changed[block].sum() > 150, f"the block's screen region did not change (frames in {tmp_path})"
+    assert changed[rest].mean() < 0.002, f"pixels away from the block changed: {_where(changed & rest)} (frames in {tmp_path})"
 
 
 @pytest.mark.browser
@@ -597,7 +599,7 @@ def test_browser_sees_the_block_move_the_goal_centred_and_labels_apart(rec: Reco
     _need_chromium()
     from scipy import ndimage
 
-    from her_lab.viewer.browser import chromium, wait_until_steady
+    from her_lab.viewer.browser import canvas_resolution, chromium, wait_until_steady
 
     moving, s = block_moves_once(rec), 20
     with ReplayViewer(moving, port=0, camera=False) as v, chromium() as browser:
@@ -610,18 +612,17 @@ def test_browser_sees_the_block_move_the_goal_centred_and_labels_apart(rec: Reco
         scene_part = np.zeros(before.shape[:2], bool)
         scene_part[:, :size["width"] - PANEL_PX] = True
         block = _region(pose, moving.achieved_goal[0, s:s + 2], size, 70)
+        resolution = canvas_resolution(page)
 
-        def settled_at(step: int) -> np.ndarray:
-            v.set_step(step)
-            return wait_until_steady(page, box)
-
-        def camera_stayed() -> None:  # a camera that moved between the two frames would change every edge
+        def camera_stayed() -> None:
             moved = _client_pose(v)
             np.testing.assert_array_equal(moved.position, pose.position, "the camera moved when the step changed")
             np.testing.assert_array_equal(moved.look_at, pose.look_at, "the camera moved when the step changed")
 
-        _only_the_block_moves(before, lambda: settled_at(s), lambda: settled_at(s + 1), block, scene_part & ~block,
-                              tmp_path, after_each=camera_stayed)
+        v.set_step(s + 1)
+        after = wait_until_steady(page, box)
+        _view_stayed(page, resolution, also=camera_stayed)
+        _only_the_block_moves(before, after, block, scene_part & ~block, tmp_path)
 
         v.scene.goal.visible = False
         no_goal = wait_until_steady(page, box)
@@ -636,24 +637,18 @@ def test_browser_sees_the_block_move_the_goal_centred_and_labels_apart(rec: Reco
         v.configure_hindsight({"future", "final"}, k=4, labels=False)
         v.set_step(12)
         page, box, plain = _open_settled(browser, v.url)
-        failures = []
-        for attempt in range(2):  # two tries, as in _only_the_block_moves: now and then every edge shifts a pixel
-            if attempt:
-                v.configure_hindsight(labels=False)
-                v.scene.leaders.visible = True
-                plain = wait_until_steady(page, box)
-            v.configure_hindsight(labels=True, label_strategy="future")
-            v.scene.leaders.visible = False  # (a lifted label's line to its goal may cross the label below)
-            labelled = wait_until_steady(page, box)
-            page.screenshot(path=str(tmp_path / f"labels-{attempt}.png"))
-            # One blob per label: dilating by 3 px joins a label's glyphs (a space is ~4 px) but
-            # not two labels, which the layout keeps 10 px apart.
-            blobs, n = ndimage.label(ndimage.binary_dilation(_changed(plain, labelled, 40), iterations=3))
-            sizes = ndimage.sum(np.ones_like(blobs), blobs, range(1, n + 1))
-            if (sizes > 60).sum() == len(v.scene.label_texts):
-                break
-            failures.append((v.scene.label_texts, sorted(sizes)[-8:]))
-        assert len(failures) < 2, f"{failures} (frames in {tmp_path})"
+        resolution = canvas_resolution(page)
+        v.configure_hindsight(labels=True, label_strategy="future")
+        v.scene.leaders.visible = False  # (a lifted label's line to its goal may cross the label below)
+        labelled = wait_until_steady(page, box)
+        _view_stayed(page, resolution)
+        page.screenshot(path=str(tmp_path / "labels.png"))
+        # One blob per label: dilating by 3 px joins a label's glyphs (a space is ~4 px) but
+        # not two labels, which the layout keeps 10 px apart.
+        blobs, n = ndimage.label(ndimage.binary_dilation(_changed(plain, labelled, 40), iterations=3))
+        sizes = ndimage.sum(np.ones_like(blobs), blobs, range(1, n + 1))
+        assert (sizes > 60).sum() == len(v.scene.label_texts), \
+            f"{v.scene.label_texts}: blob sizes {sorted(sizes)[-8:]} (frames in {tmp_path})"
 
 
 @pytest.mark.browser
@@ -664,7 +659,15 @@ def test_browser_exported_html_shows_what_the_live_viewer_shows(rec: Recording, 
     The export's time field keeps one decimal (0.1 s, 2.5 steps of 0.04 s), so the block is
     moved for three steps and the page sought to steps s and s+2."""
     _need_chromium()
-    from her_lab.viewer.browser import canvas_box, chromium, dismiss_notifications, seek_export, wait_until_steady
+    from her_lab.viewer.browser import (
+        at_one_resolution,
+        canvas_box,
+        canvas_resolution,
+        chromium,
+        dismiss_notifications,
+        seek_export,
+        wait_until_steady,
+    )
 
     moving, s = block_moves_once(rec, steps=3), 20
     html = export_html(moving, tmp_path / "replay.html", hindsight=())
@@ -674,7 +677,7 @@ def test_browser_exported_html_shows_what_the_live_viewer_shows(rec: Recording, 
         page, box, live = _open_settled(browser, v.url)
         pose = _client_pose(v)
 
-        page.goto(html.as_uri())
+        page.goto(at_one_resolution(html.as_uri()))
         box = canvas_box(page)
         seek_export(page, (s + 0.5) * moving.dt)
         wait_until_steady(page, box)
@@ -685,16 +688,15 @@ def test_browser_exported_html_shows_what_the_live_viewer_shows(rec: Recording, 
         block = _region(pose, moving.achieved_goal[0, s:s + 2], size, 70)
         rest = ~block
         rest[-60:] = False  # the playback bar's time changes
+        resolution = canvas_resolution(page)
 
-        def settled_at(seconds: float) -> np.ndarray:
-            seek_export(page, seconds)
-            return wait_until_steady(page, box)
-
-        def canvas_stayed() -> None:  # a canvas moved or resized by the page would shift every edge
+        def canvas_stayed() -> None:  # a canvas moved or resized by the page would shift every edge too
             assert canvas_box(page) == box, f"the exported page's canvas moved: {box} -> {canvas_box(page)}"
 
-        _only_the_block_moves(first, lambda: settled_at((s + 0.5) * moving.dt), lambda: settled_at((s + 2.5) * moving.dt),
-                              block, rest, tmp_path, after_each=canvas_stayed)
+        seek_export(page, (s + 2.5) * moving.dt)
+        after = wait_until_steady(page, box)
+        _view_stayed(page, resolution, also=canvas_stayed)
+        _only_the_block_moves(first, after, block, rest, tmp_path)
     same = _as_canvas(first, live.shape)
     h, w = live.shape[0] - 60, live.shape[1] - PANEL_PX  # (not the panel nor the time bar)
     diff = np.abs(live[:h, :w].astype(np.float64) - same[:h, :w]).mean()
