@@ -463,10 +463,10 @@ PANEL_PX = 360  # the live viewer's panel floats over the right of the canvas
 def _open_settled(browser, url: str):
     """A page on ``url`` at SMALL and one canvas resolution, drawn, notifications gone:
     (page, canvas box, its first settled frame)."""
-    from her_lab.viewer.browser import at_one_resolution, canvas_box, dismiss_notifications, wait_until_steady
+    from her_lab.viewer.browser import canvas_box, dismiss_notifications, wait_until_steady, with_fixed_dpr
 
     page = browser.new_page(viewport=SMALL)
-    page.goto(at_one_resolution(url))
+    page.goto(with_fixed_dpr(url))
     box = canvas_box(page)
     wait_until_steady(page, box)
     dismiss_notifications(page)
@@ -501,12 +501,14 @@ def test_wait_until_steady_returns_a_settled_frame_or_says_it_never_settled() ->
         wait_until_steady(_FramesPage(np.zeros_like(scene)), timeout=0.05, poll=0.01)
 
 
-def test_pages_to_compare_are_opened_at_one_canvas_resolution() -> None:
-    from her_lab.viewer.browser import at_one_resolution
+def test_with_fixed_dpr_sets_one_pixel_ratio_in_any_url() -> None:
+    from her_lab.viewer.browser import with_fixed_dpr
 
-    assert at_one_resolution("http://127.0.0.1:8080") == "http://127.0.0.1:8080?fixedDpr=1"
-    assert at_one_resolution("file:///tmp/replay.html") == "file:///tmp/replay.html?fixedDpr=1"
-    assert at_one_resolution("http://localhost:8080/?a=1#x") == "http://localhost:8080/?a=1&fixedDpr=1#x"
+    assert with_fixed_dpr("http://127.0.0.1:8080") == "http://127.0.0.1:8080?fixedDpr=1"
+    assert with_fixed_dpr("file:///tmp/replay.html") == "file:///tmp/replay.html?fixedDpr=1"
+    assert with_fixed_dpr("http://localhost:8080/?a=1#x") == "http://localhost:8080/?a=1&fixedDpr=1#x"
+    assert with_fixed_dpr("http://localhost:8080/#x") == "http://localhost:8080/?fixedDpr=1#x"
+    assert with_fixed_dpr("http://localhost:8080/?fixedDpr=0.5&a=") == "http://localhost:8080/?a=&fixedDpr=1"
 
 
 def _need_chromium() -> None:
@@ -568,14 +570,15 @@ def _where(mask: np.ndarray) -> str:
             f"centre ({xs.mean():.0f}, {ys.mean():.0f})")
 
 
-def _view_stayed(page, resolution: tuple[int, int], also=None) -> None:
-    """Fail at once if the canvas was redrawn at another resolution (or ``also()`` fails):
-    either would move every edge by a pixel, which would read as the scene changing."""
-    from her_lab.viewer.browser import canvas_resolution
+def _view_stayed(page, box: dict[str, float], resolution: tuple[int, int]) -> None:
+    """Fail at once if the 3D canvas moved, resized or was drawn at another pixel ratio
+    since ``box`` and ``resolution`` were read: each would move every edge, which the pixel
+    comparison would read as the scene changing."""
+    from her_lab.viewer.browser import canvas_box, canvas_resolution
 
-    assert canvas_resolution(page) == resolution, f"the canvas resolution changed: {resolution} -> {canvas_resolution(page)}"
-    if also is not None:
-        also()
+    now_box, now_resolution = canvas_box(page), canvas_resolution(page)
+    assert now_box == box, f"the canvas moved or resized: {box} -> {now_box}"
+    assert now_resolution == resolution, f"the canvas's pixel ratio changed: {resolution} -> {now_resolution}"
 
 
 def _only_the_block_moves(before: np.ndarray, after: np.ndarray, block: np.ndarray, rest: np.ndarray, tmp_path) -> None:
@@ -613,15 +616,12 @@ def test_browser_sees_the_block_move_the_goal_centred_and_labels_apart(rec: Reco
         scene_part[:, :size["width"] - PANEL_PX] = True
         block = _region(pose, moving.achieved_goal[0, s:s + 2], size, 70)
         resolution = canvas_resolution(page)
-
-        def camera_stayed() -> None:
-            moved = _client_pose(v)
-            np.testing.assert_array_equal(moved.position, pose.position, "the camera moved when the step changed")
-            np.testing.assert_array_equal(moved.look_at, pose.look_at, "the camera moved when the step changed")
-
         v.set_step(s + 1)
         after = wait_until_steady(page, box)
-        _view_stayed(page, resolution, also=camera_stayed)
+        _view_stayed(page, box, resolution)
+        moved = _client_pose(v)  # a camera that moved would change every edge too
+        np.testing.assert_array_equal(moved.position, pose.position, "the camera moved when the step changed")
+        np.testing.assert_array_equal(moved.look_at, pose.look_at, "the camera moved when the step changed")
         _only_the_block_moves(before, after, block, scene_part & ~block, tmp_path)
 
         v.scene.goal.visible = False
@@ -641,7 +641,7 @@ def test_browser_sees_the_block_move_the_goal_centred_and_labels_apart(rec: Reco
         v.configure_hindsight(labels=True, label_strategy="future")
         v.scene.leaders.visible = False  # (a lifted label's line to its goal may cross the label below)
         labelled = wait_until_steady(page, box)
-        _view_stayed(page, resolution)
+        _view_stayed(page, box, resolution)
         page.screenshot(path=str(tmp_path / "labels.png"))
         # One blob per label: dilating by 3 px joins a label's glyphs (a space is ~4 px) but
         # not two labels, which the layout keeps 10 px apart.
@@ -660,13 +660,13 @@ def test_browser_exported_html_shows_what_the_live_viewer_shows(rec: Recording, 
     moved for three steps and the page sought to steps s and s+2."""
     _need_chromium()
     from her_lab.viewer.browser import (
-        at_one_resolution,
         canvas_box,
         canvas_resolution,
         chromium,
         dismiss_notifications,
         seek_export,
         wait_until_steady,
+        with_fixed_dpr,
     )
 
     moving, s = block_moves_once(rec, steps=3), 20
@@ -677,7 +677,7 @@ def test_browser_exported_html_shows_what_the_live_viewer_shows(rec: Recording, 
         page, box, live = _open_settled(browser, v.url)
         pose = _client_pose(v)
 
-        page.goto(at_one_resolution(html.as_uri()))
+        page.goto(with_fixed_dpr(html.as_uri()))
         box = canvas_box(page)
         seek_export(page, (s + 0.5) * moving.dt)
         wait_until_steady(page, box)
@@ -689,13 +689,9 @@ def test_browser_exported_html_shows_what_the_live_viewer_shows(rec: Recording, 
         rest = ~block
         rest[-60:] = False  # the playback bar's time changes
         resolution = canvas_resolution(page)
-
-        def canvas_stayed() -> None:  # a canvas moved or resized by the page would shift every edge too
-            assert canvas_box(page) == box, f"the exported page's canvas moved: {box} -> {canvas_box(page)}"
-
         seek_export(page, (s + 2.5) * moving.dt)
         after = wait_until_steady(page, box)
-        _view_stayed(page, resolution, also=canvas_stayed)
+        _view_stayed(page, box, resolution)
         _only_the_block_moves(first, after, block, rest, tmp_path)
     same = _as_canvas(first, live.shape)
     h, w = live.shape[0] - 60, live.shape[1] - PANEL_PX  # (not the panel nor the time bar)

@@ -12,7 +12,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
-from urllib.parse import urlsplit, urlunsplit
+from urllib.parse import parse_qsl, urlencode, urlsplit, urlunsplit
 
 import numpy as np
 
@@ -44,20 +44,20 @@ def chromium() -> Iterator[Any]:
             browser.close()
 
 
-def at_one_resolution(url: str) -> str:
-    """``url`` (a viewer or an exported .html) with viser's canvas resolution fixed at the
-    screen's (``fixedDpr=1``). Otherwise viser lowers it to 0.875 or 0.75 of the screen's
-    whenever frames come slower than about 38 per second for 2.5 s, as software WebGL on a
-    busy machine does: every edge then moves by about a pixel, and two screenshots of one
-    scene differ in 1-2% of their pixels."""
+def with_fixed_dpr(url: str) -> str:
+    """``url`` (a viewer or an exported .html) with viser's ``fixedDpr=1``: one drawing pixel
+    per CSS pixel, the headless screen's ratio, whatever the frame rate. Without it viser
+    draws at 0.875 or 0.75 of that whenever frames come slower than about 38 per second for
+    2.5 s, as software WebGL on a busy machine does; every edge then moves by about a pixel,
+    and two screenshots of one scene differ in 1-2% of their pixels."""
     parts = urlsplit(url)
-    query = "&".join(q for q in (parts.query, "fixedDpr=1") if q)
-    return urlunsplit(parts._replace(query=query))
+    query = [(k, v) for k, v in parse_qsl(parts.query, keep_blank_values=True) if k != "fixedDpr"]
+    return urlunsplit(parts._replace(query=urlencode([*query, ("fixedDpr", "1")])))
 
 
 def canvas_resolution(page: Any) -> tuple[int, int]:
     """The drawing size (width, height in device pixels) of the page's largest canvas, the
-    3D view; it changes with viser's resolution, not with the page's layout."""
+    3D view: its CSS size times viser's pixel ratio, so it changes when either does."""
     sizes = page.evaluate("Array.from(document.querySelectorAll('canvas')).map(c => [c.width, c.height])")
     width, height = max(sizes, key=lambda wh: wh[0] * wh[1])
     return width, height
@@ -137,7 +137,7 @@ def screenshot_page(url: str, path: Path, viewport: dict[str, int] | None = None
     with chromium() as browser:
         page = browser.new_page(viewport=viewport or VIEWPORT)
         page.set_default_timeout(timeout * 1000)
-        page.goto(at_one_resolution(url))
+        page.goto(with_fixed_dpr(url))
         canvas_box(page, timeout * 1000)
         if seconds is not None:
             seek_export(page, seconds)
