@@ -1,6 +1,7 @@
 """Imports run one way, as the data flows (envs -> rollout -> buffers -> her -> normalizer ->
 ddpg -> agent -> train -> record -> viewer -> cli): no module imports one that imports it
-back, lazy imports inside functions included (type-checking-only imports excepted)."""
+back, lazy imports inside functions included (type-checking-only imports excepted), and no
+module of that chain imports one further down it."""
 
 import ast
 from pathlib import Path
@@ -51,3 +52,22 @@ def test_there_are_no_import_cycles():
 def test_argparse_stays_in_the_cli():
     users = sorted(name for name, path in MODULES.items() if name != "her_lab.cli" and "argparse" in path.read_text())
     assert not users, f"argparse outside cli.py: {users}"
+
+
+# The data flow of the docstring, as stages; modules off the chain (config, networks, stats,
+# evaluate, sweep, ...) may sit anywhere as long as they make no cycle.
+STAGES = [("envs",), ("rollout",), ("buffers",), ("her",), ("normalizer",), ("ddpg",), ("agents", "goal_agent"),
+          ("train_ddpg", "train_her"), ("record",), ("viewer",), ("cli",)]
+
+
+def _stage(module: str) -> int | None:
+    parts = module.split(".")
+    return next((i for i, names in enumerate(STAGES) if len(parts) > 1 and parts[1] in names), None)
+
+
+def test_the_chain_imports_only_earlier_stages():
+    assert all(_stage(f"her_lab.{name}") is not None and f"her_lab.{name}" in MODULES
+               for names in STAGES for name in names), "a stage names a module that does not exist"
+    backward = sorted(f"{name} -> {imp}" for name, path in MODULES.items() for imp in _imports(path)
+                      if _stage(name) is not None and _stage(imp) is not None and _stage(imp) > _stage(name))
+    assert not backward, "imports against the data flow:\n" + "\n".join(backward)
