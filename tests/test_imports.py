@@ -66,8 +66,8 @@ def _stage(module: str) -> int | None:
 
 
 def test_the_chain_imports_only_earlier_stages():
-    assert all(_stage(f"her_lab.{name}") is not None and f"her_lab.{name}" in MODULES
-               for names in STAGES for name in names), "a stage names a module that does not exist"
+    missing = [name for names in STAGES for name in names if f"her_lab.{name}" not in MODULES]
+    assert not missing, f"a stage names a module that does not exist: {missing}"
     backward = sorted(f"{name} -> {imp}" for name, path in MODULES.items() for imp in _imports(path)
                       if _stage(name) is not None and _stage(imp) is not None and _stage(imp) > _stage(name))
     assert not backward, "imports against the data flow:\n" + "\n".join(backward)

@@ -55,21 +55,25 @@ def with_fixed_dpr(url: str) -> str:
     return urlunsplit(parts._replace(query=urlencode([*query, ("fixedDpr", "1")])))
 
 
+def _view_canvas(page: Any) -> list[float]:
+    """[x, y, width, height] in CSS px and [drawing width, height] in device pixels of the
+    page's largest canvas: the 3D view of a viser page (viser adds a 0 x 0 one too)."""
+    canvases = page.evaluate("Array.from(document.querySelectorAll('canvas')).map(c => "
+                             "{const r = c.getBoundingClientRect(); return [r.x, r.y, r.width, r.height, c.width, c.height];})")
+    return max(canvases, key=lambda c: c[2] * c[3])
+
+
 def canvas_resolution(page: Any) -> tuple[int, int]:
-    """The drawing size (width, height in device pixels) of the page's largest canvas, the
-    3D view: its CSS size times viser's pixel ratio, so it changes when either does."""
-    sizes = page.evaluate("Array.from(document.querySelectorAll('canvas')).map(c => [c.width, c.height])")
-    width, height = max(sizes, key=lambda wh: wh[0] * wh[1])
-    return width, height
+    """The drawing size (width, height in device pixels) of the 3D view's canvas: its CSS
+    size times viser's pixel ratio, so it changes when either does."""
+    *_, width, height = _view_canvas(page)
+    return int(width), int(height)
 
 
 def canvas_box(page: Any, timeout_ms: float = 120_000) -> dict[str, float]:
-    """The page box (x, y, width, height in CSS px) of the largest canvas of a viser page:
-    the 3D view (viser adds a 0 x 0 one too)."""
+    """The page box (x, y, width, height in CSS px) of the 3D view's canvas."""
     page.wait_for_selector("canvas", timeout=timeout_ms)
-    boxes = page.evaluate("Array.from(document.querySelectorAll('canvas')).map(c => "
-                          "{const r = c.getBoundingClientRect(); return [r.x, r.y, r.width, r.height];})")
-    x, y, w, h = max(boxes, key=lambda b: b[2] * b[3])
+    x, y, w, h, *_ = _view_canvas(page)
     return {"x": x, "y": y, "width": w, "height": h}
 
 
