@@ -485,9 +485,22 @@ def test_notebook_is_committed_small_with_outputs(path):
 def test_notebook_runs_under_nbval(path):
     pytest.importorskip("nbval")
     env = {**os.environ, "HER_LAB_BUDGET": "ci", "MUJOCO_GL": "egl", "HER_LAB_SOLUTIONS": "1"}
+    shipped_before = _changed_shipped_files()
     proc = subprocess.run(
         [sys.executable, "-m", "pytest", "-q", "--nbval-lax", "--nbval-current-env", "-p", "no:cacheprovider",
          str(path)],
         cwd=ROOT, env=env, capture_output=True, text=True, timeout=900,
     )
     assert proc.returncode == 0, proc.stdout[-6000:] + proc.stderr[-2000:]
+    # a learner's run writes under notebooks/runs/, never over what the project ships
+    assert _changed_shipped_files() == shipped_before, f"{path.name} rewrote files that git tracks"
+
+
+def _changed_shipped_files() -> str | None:
+    """`git status` of the tracked files (None outside a git checkout, where there is nothing to compare)."""
+    try:
+        proc = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=ROOT,
+                              capture_output=True, text=True, timeout=60)
+    except FileNotFoundError:
+        return None
+    return proc.stdout if proc.returncode == 0 else None
