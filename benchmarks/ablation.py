@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from her_lab import stats, sweep
+from her_lab.plots import save_figure
 from her_lab.runs import CHECKPOINT, METRICS, read_metrics
 from her_lab.sweep import VARIANTS
 
@@ -106,7 +107,7 @@ def plot(env_id: str, results: dict[str, list[list[dict]]], path: Path, smooth: 
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path)
+    save_figure(fig, path)
 
 
 def steps_to_reach(rows: list[dict], level: float, smooth: int) -> float | None:

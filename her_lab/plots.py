@@ -7,6 +7,7 @@ returned Figure displays itself.
 
 from __future__ import annotations
 
+import io
 from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -45,11 +46,24 @@ def plot_learning_curve(rows: Sequence[dict[str, Any]], path: Path | None = None
 
 
 def save_figure(fig: Figure, path: Path) -> None:
-    """fig.savefig, atomically (a full disk leaves the previous picture, not half of one)."""
+    """fig.savefig, atomically (a full disk leaves the previous picture, not half of one).
+
+    A PNG is stored with a palette of 256 colours: a line plot looks the same at about a
+    third of the size, which keeps the notebooks that embed these pictures small."""
+    from PIL import Image  # matplotlib's own dependency
+
     from her_lab.runs import atomic_file
 
-    with atomic_file(Path(path), "wb") as f:
-        fig.savefig(f, format=Path(path).suffix.lstrip(".") or "png")
+    path = Path(path)
+    fmt = path.suffix.lstrip(".") or "png"
+    with atomic_file(path, "wb") as f:
+        if fmt != "png":
+            fig.savefig(f, format=fmt)
+            return
+        full = io.BytesIO()
+        fig.savefig(full, format="png")
+        full.seek(0)
+        Image.open(full).convert("RGB").quantize(256).save(f, format="png", optimize=True)
 
 
 RUN_CURVES = {

@@ -32,7 +32,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from her_lab import runs, stats
+from her_lab import plots, runs, stats
 
 # --------------------------------------------------------------------------- variants
 _REPORT = ["--preset", "report"]
@@ -413,7 +413,7 @@ def plot_summary(summary: dict[str, Any], out: Path, path: Path) -> None:
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, loc="upper left")
     fig.tight_layout()
-    fig.savefig(path)
+    plots.save_figure(fig, path)
     plt.close(fig)
 
 

@@ -20,6 +20,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 from her_lab import stats  # noqa: E402
+from her_lab.plots import save_figure  # noqa: E402
 from her_lab.runs import METRICS, read_metrics  # noqa: E402
 
 
@@ -46,7 +47,7 @@ def main(argv: list[str] | None = None) -> int:
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="upper left")
     fig.tight_layout()
-    fig.savefig(args.out)
+    save_figure(fig, args.out)
     print(f"wrote {args.out}")
     return 0
 

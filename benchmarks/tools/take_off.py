@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from her_lab.plots import save_figure
 from her_lab.runs import METRICS, read_metrics
 from her_lab.sweep import variant_and_seed
 
@@ -118,7 +119,7 @@ def main(argv: list[str] | None = None) -> int:
     fig.legend(*axes[0].get_legend_handles_labels(), loc="outside right upper", fontsize=7)
     axes[-1].set_xlabel("env steps")
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(args.out)
+    save_figure(fig, args.out)
     args.out.with_suffix(".json").write_text(json.dumps(table, indent=1) + "\n")
     keys = [k for k, _ in panels]
     print("run | epochs | " + " | ".join(keys))
