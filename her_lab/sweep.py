@@ -51,6 +51,7 @@ VARIANTS: dict[str, list[str]] = {
     "no-random-actions": ["--set", "random_eps=0"],
     "no-grasped-starts": ["--set", "grasped_start_prob=0"],
     "no-action-penalty": ["--set", "action_l2=0"],
+    "report-networks": ["--set", "networks=paper", "--set", "hidden_sizes=400,300", "--set", "critic_weight_decay=0.01"],
     "moved-half": ["--set", "moved_share=0.5"],
     # the report's recipe read literally (config preset "report") and one of her_lab's ingredients added
     "report": _REPORT,
@@ -85,6 +86,7 @@ ABOUT: dict[str, str] = {
     "no-random-actions": "the preset, without random actions",
     "no-grasped-starts": "the preset, no episode starts grasped",
     "no-action-penalty": "the preset, without the action penalty",
+    "report-networks": "the preset, with the report's 400-300 networks and weight decay",
     "moved-half": "half of each minibatch from episodes that moved the object",
     "report": "the report's recipe, read literally",
     "report+future": "report, with future goals (k = 4) for final",

@@ -58,6 +58,30 @@ def test_every_variant_says_what_it_changes():
     assert all(text.strip() for text in ABOUT.values())
 
 
+@pytest.mark.parametrize("variant", sorted(VARIANTS))
+def test_every_variant_builds_a_valid_config(variant):
+    """A typo in a variant's arguments fails here, not 40 minutes into its run."""
+    from her_lab import cli
+
+    job, = plan("FetchPickAndPlace-v4", [variant], [0], Path("unused"), cpus_per_run=2)
+    args = cli.build_parser().parse_args(["train", job.env_id, *job.train_args])
+    cfg = cli._apply_overrides(cli._her_config(args), args.set)
+    assert (cfg.workers, cfg.torch_threads) == (2, 2)
+
+
+def test_report_networks_are_the_report_presets():
+    from her_lab import cli
+    from her_lab.config import her_preset
+
+    args = cli.build_parser().parse_args(["train", "FetchPickAndPlace-v4", *VARIANTS["report-networks"]])
+    cfg = cli._apply_overrides(cli._her_config(args), args.set)
+    report, preset = her_preset("FetchPickAndPlace-v4", "report"), her_preset("FetchPickAndPlace-v4", "fast")
+    fields = ("networks", "hidden_sizes", "critic_weight_decay")
+    assert [getattr(cfg, f) for f in fields] == [getattr(report, f) for f in fields]
+    assert [getattr(preset, f) for f in fields] != [getattr(report, f) for f in fields]
+    assert cfg.replace(**{f: getattr(preset, f) for f in fields}) == preset
+
+
 def test_plan_refuses_unknown_variants_repeated_seeds_and_another_envs_runs(tmp_path):
     with pytest.raises(SweepError, match="unknown variant futur; choose from default"):
         plan("FetchReach-v4", ["futur"], [0], tmp_path)
