@@ -5,8 +5,11 @@ VENV    := .venv
 BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed
 EXTRAS  := test,lab,bench,sweep
-# The CPU build of torch, from local disk; a bare `torch` would pull a CUDA build.
+# torch first, on its own: on this project's machines pip's index gives the CPU build; on
+# another Linux machine pip would download a CUDA build of several GB, which
+# `make TORCH_INDEX=https://download.pytorch.org/whl/cpu ...` avoids (environment.md).
 TORCH   := torch==2.13.0
+TORCH_INDEX ?=
 export MUJOCO_GL ?= egl
 
 .PHONY: venv demo test test-fast test-latest lock lint lab view bench clean
@@ -14,7 +17,7 @@ export MUJOCO_GL ?= egl
 $(STAMP): pyproject.toml constraints.txt
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install -q --upgrade pip
-	$(BIN)/pip install -q $(TORCH)
+	$(BIN)/pip install -q $(if $(TORCH_INDEX),--index-url $(TORCH_INDEX)) $(TORCH)
 	$(BIN)/pip install -q -c constraints.txt -e ".[$(EXTRAS)]"
 	touch $(STAMP)
 

@@ -76,3 +76,27 @@ def test_every_result_in_a_sweep_summary_has_its_run(sweep_dir):
                 assert r["success_rate"] == finals[name], name
                 assert r["success_air"] * r["air_goals"] + r["success_table"] * (r["episodes"] - r["air_goals"]) \
                     == pytest.approx(r["success_rate"] * r["episodes"]), name
+
+
+@pytest.mark.parametrize("path", SHIPPED, ids=[p.stem for p in SHIPPED])
+def test_shipped_evaluations_are_on_file_and_quoted(path):
+    """assets/README.md's table quotes NAME/eval-seed{0,1}.json, the output of the eval command it shows."""
+    import json
+
+    table_row = next(line for line in (ASSETS / "README.md").read_text().splitlines()
+                     if line.startswith(f"| `checkpoints/{path.name}`"))
+    for seed in (0, 1):
+        result = json.loads((CHECKPOINTS / path.stem / f"eval-seed{seed}.json").read_text())
+        assert result["env_id"] == load_checkpoint(path)["env_id"] and result["episodes"] == 100
+        quoted = (f"{result['success_rate']:.2f}" if "success_rate" in result
+                  else f"{result['mean_return']:.1f} ± {result['std_return']:.1f}")
+        assert quoted in table_row, f"assets/README.md does not quote {path.stem}/eval-seed{seed}.json ({quoted})"
+
+
+def test_reach_evaluation_on_file_is_what_the_command_gives():
+    import json
+
+    result = evaluate_checkpoint(CHECKPOINTS / "FetchReach-v4.pt", episodes=100, seed=0, workers=1)
+    on_file = json.loads((CHECKPOINTS / "FetchReach-v4" / "eval-seed0.json").read_text())
+    assert result["success_rate"] == on_file["success_rate"]
+    assert result["mean_return"] == pytest.approx(on_file["mean_return"], abs=0.05)
