@@ -89,6 +89,13 @@ class DDPGConfig:
         return dataclasses.replace(self, **changes)
 
 
+# How a cycle's training episodes are seeded (train_her): round i of a cycle resets its N envs
+# with the cycle's seed + 7 i + j (j < N), and cycles are 97 seeds apart. A layout of several
+# rounds must keep every episode's seed its own: N <= 7 and 7 (rounds - 1) + N <= 97.
+ROUND_SEED_STRIDE = 7
+CYCLE_SEED_STRIDE = 97
+
+
 @dataclass(frozen=True)
 class HERConfig:
     """DDPG + HER (report Figure 1.2) on a goal env such as FetchPickAndPlace-v4."""
@@ -204,6 +211,14 @@ class HERConfig:
                 f"episodes_per_cycle ({self.episodes_per_cycle}) must be a multiple of workers x "
                 f"envs_per_worker ({self.workers} x {self.envs_per_worker}): every env runs the same "
                 "number of episodes (envs_per_worker=0 collects a cycle in one round)"
+            )
+        rounds, n = self.episodes_per_cycle // self.num_envs, self.num_envs
+        if rounds > 1 and (n > ROUND_SEED_STRIDE or ROUND_SEED_STRIDE * (rounds - 1) + n > CYCLE_SEED_STRIDE):
+            raise ValueError(
+                f"{rounds} rounds of {n} envs per cycle would start some training episodes from the "
+                f"same seed (round i resets with the cycle's seed + {ROUND_SEED_STRIDE} i, cycles are "
+                f"{CYCLE_SEED_STRIDE} apart): collect the cycle in one round (envs_per_worker=0) or in "
+                f"rounds of at most {ROUND_SEED_STRIDE} envs"
             )
 
     @property

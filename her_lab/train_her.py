@@ -26,7 +26,7 @@ from tqdm import tqdm
 from her_lab import runs
 from her_lab.agents import goal_agent_for
 from her_lab.buffers import MOVED_METRES, EpisodeBuffer
-from her_lab.config import HERConfig, config_from_dict, config_to_dict
+from her_lab.config import CYCLE_SEED_STRIDE, ROUND_SEED_STRIDE, HERConfig, config_from_dict, config_to_dict
 from her_lab.envs import make_env, make_vector_env, object_rest_height
 from her_lab.goal_agent import GoalAgent, one_torch_thread
 from her_lab.her import HERBatch, sample_her_batch
@@ -110,7 +110,7 @@ def train_her(
             lifted: list[bool] = []
             bar.set_description(f"HER {env_id} epoch {epoch + 1}/{cfg.epochs}")
             for cycle in range(cfg.cycles):
-                episode_seed = seed * 1_000_003 + (epoch * cfg.cycles + cycle) * 97
+                episode_seed = seed * 1_000_003 + (epoch * cfg.cycles + cycle) * CYCLE_SEED_STRIDE
                 result = run_cycle(agent, cfg, train_envs, buffer, reward_fn, rng, T, episode_seed, sampler)
                 _check_finite(result.losses[-1], f"the update of epoch {epoch + 1}, cycle {cycle + 1}")
                 losses += result.losses
@@ -191,7 +191,7 @@ def run_cycle(agent: GoalAgent, cfg: HERConfig, envs: Any, buffer: EpisodeBuffer
 
     rounds = cfg.episodes_per_cycle // cfg.num_envs
     with one_torch_thread():
-        episodes = concat_episodes([collect_goal_episodes(envs, behaviour, horizon, seed=episode_seed + i * 7)
+        episodes = concat_episodes([collect_goal_episodes(envs, behaviour, horizon, seed=episode_seed + i * ROUND_SEED_STRIDE)
                                     for i in range(rounds)])
     slots = buffer.store(episodes)
     # Normalise with the goals the learner will see: relabel the new episodes.

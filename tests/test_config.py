@@ -129,3 +129,13 @@ def test_paper_networks_need_two_hidden_layers():
         HERConfig(networks="paper")
     with pytest.raises(ValueError, match="'mlp' or 'paper'"):
         HERConfig(networks="cnn")
+
+
+def test_a_layout_that_would_repeat_training_episode_seeds_is_refused():
+    cfg = her_preset("FetchPickAndPlace-v4")  # 16 episodes a cycle
+    with pytest.raises(ValueError, match="2 rounds of 8 envs per cycle would start some training episodes"):
+        cfg.replace(envs_per_worker=4)  # 2 x 4 envs: round 1's seeds 7..14 overlap round 0's 0..7
+    with pytest.raises(ValueError, match="16 rounds of 1 envs"):
+        cfg.replace(workers=1, envs_per_worker=1)  # offsets up to 105 reach the next cycle's (97 on)
+    assert cfg.replace(envs_per_worker=1).num_envs == 2  # 8 rounds of 2: offsets 0..50, all distinct
+    assert cfg.replace(workers=1).num_envs == 16  # one round
