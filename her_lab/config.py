@@ -113,9 +113,10 @@ class HERConfig:
     """L2 weight decay on the critic (the DDPG paper's 1e-2; HER uses none)."""
     # --- the algorithm ---
     gamma: float = 0.98
-    """Discount; critic targets are clipped to [-1/(1-gamma), 0]."""
+    """Discount; with ``clip_return``, critic targets are clipped to [-1/(1-gamma), 0]."""
     polyak: float = 0.95
-    """Target update theta' <- polyak * theta' + (1 - polyak) * theta, once per cycle."""
+    """Target update theta' <- polyak * theta' + (1 - polyak) * theta, once per cycle (or as
+    ``target_update_every`` says)."""
     target_update_every: int = 0
     """0: update the targets once per cycle (the HER paper); n > 0: after every n-th
     optimisation step instead (Stable-Baselines3 style), with the same ``polyak``."""

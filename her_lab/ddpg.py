@@ -56,8 +56,9 @@ def critic_loss(q: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
 def actor_loss(q_of_pi: torch.Tensor, scaled_actions: torch.Tensor | None = None, action_l2: float = 0.0) -> torch.Tensor:
     """-mean Q(s, mu(s)) (+ action_l2 * mean (mu(s)/max_u)^2, the HER action penalty).
 
-    Descending this loss ascends J: its gradient through Q and mu is exactly the sampled
-    deterministic policy gradient of Figure 1.1.
+    Descending this loss ascends J: with ``action_l2 = 0`` its gradient through Q and mu is
+    exactly the sampled deterministic policy gradient of Figure 1.1; the penalty adds a pull
+    of the actions towards 0.
     """
     loss = -q_of_pi.mean()
     if action_l2 and scaled_actions is not None:
@@ -131,7 +132,8 @@ class DDPG:
     def update(self, batch: Batch) -> dict[str, float]:
         """One optimisation step on a minibatch with keys obs, act, reward, next_obs, [terminated]."""
         obs, act, reward, next_obs = batch["obs"], batch["act"], batch["reward"], batch["next_obs"]
-        # Set y_i = r_i + gamma Q'(s_{i+1}, mu'(s_{i+1})): target networks, no gradient.
+        # Set y_i = r_i + gamma Q'(s_{i+1}, mu'(s_{i+1})): target networks, no gradient
+        # (r_i alone after a terminal step; clipped to target_clip when one is set).
         with torch.no_grad():
             next_q = self.critic_target(next_obs, self.actor_target(next_obs))
             y = critic_targets(reward, next_q, self.gamma, batch.get("terminated"), self.target_clip)

@@ -122,7 +122,8 @@ class GoalAgent:
         return tensors
 
     def update_targets(self) -> None:
-        """theta' <- polyak * theta' + (1 - polyak) * theta (once per cycle)."""
+        """theta' <- polyak * theta' + (1 - polyak) * theta (after each cycle, or every
+        ``target_update_every`` updates)."""
         self.ddpg.update_targets(1.0 - self.cfg.polyak)
 
     def state_dict(self) -> dict[str, Any]:

@@ -28,9 +28,7 @@ class Normalizer:
         self.sum += x.sum(axis=0)
         self.sumsq += np.square(x).sum(axis=0)
         self.count += x.shape[0]
-        self.mean = self.sum / self.count
-        var = np.maximum(self.sumsq / self.count - np.square(self.mean), 0.0)
-        self.std = np.maximum(np.sqrt(var), self.eps)
+        self._recompute()
         bad = np.flatnonzero(~(np.isfinite(self.mean) & np.isfinite(self.std)))
         if bad.size:
             raise FloatingPointError(f"normaliser statistics became NaN or inf (dimensions {bad.tolist()}): "
@@ -50,10 +48,16 @@ class Normalizer:
         self.sum = np.asarray(state["sum"], dtype=np.float64).copy()
         self.sumsq = np.asarray(state["sumsq"], dtype=np.float64).copy()
         self.count = int(state["count"])
-        if self.count:
-            self.mean = self.sum / self.count
-            var = np.maximum(self.sumsq / self.count - np.square(self.mean), 0.0)
-            self.std = np.maximum(np.sqrt(var), self.eps)
+        self._recompute()
+
+    def _recompute(self) -> None:
+        """mean = sum / n, std = sqrt(sumsq / n - mean^2) (at least eps); 0 and 1 before any sample."""
+        if not self.count:
+            self.mean, self.std = np.zeros(self.dim), np.ones(self.dim)
+            return
+        self.mean = self.sum / self.count
+        var = np.maximum(self.sumsq / self.count - np.square(self.mean), 0.0)
+        self.std = np.maximum(np.sqrt(var), self.eps)
 
 
 class IdentityNormalizer(Normalizer):

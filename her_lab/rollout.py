@@ -78,7 +78,8 @@ def evaluation_episodes(
 def evaluate_goal_policy(
     vec_env: gym.vector.VectorEnv, policy: GoalPolicy, horizon: int, episodes: int, seed: int
 ) -> dict[str, float]:
-    """Success rate and mean return over the ``evaluation_episodes``."""
+    """``episode_scores`` (success rate, mean and std of the return, episodes) of the
+    ``evaluation_episodes``."""
     return episode_scores(evaluation_episodes(vec_env, policy, horizon, episodes, seed))
 
 

@@ -35,3 +35,11 @@ def test_identity_normalizer_only_clips():
     n = IdentityNormalizer(2)
     n.update(np.ones((3, 2)))
     assert np.array_equal(n.normalize(np.array([[3.0, 500.0]])), np.array([[3.0, 200.0]], dtype=np.float32))
+
+
+def test_loading_a_fresh_state_forgets_earlier_statistics(rng):
+    used, fresh = Normalizer(3), Normalizer(3)
+    used.update(rng.normal(5.0, 2.0, size=(100, 3)))
+    used.load_state_dict(fresh.state_dict())
+    x = rng.normal(size=(4, 3))
+    np.testing.assert_allclose(used.normalize(x), fresh.normalize(x))
