@@ -310,3 +310,37 @@ def test_final_actions_on_the_test_goals_replays_the_final_evaluation(tmp_path):
     assert idle["air_goals"] == r["air_goals"] and idle["success_air"] == 0.0 and "final_eval" not in idle
     proc = run("benchmarks.final_actions", "do-nothing:FetchPickAndPlace-v4", "--out", str(tmp_path / "x.json"))
     assert proc.returncode == 2 and "only with --test-goals" in proc.stderr
+
+
+def test_target_range_measures_the_unclipped_targets_of_a_run(tmp_path):
+    """On a tiny Reach run without clipping; then with a target critic that says Q' = 10 everywhere,
+    every target is r + 0.98 * 10 > 0: all of them above the range, none below."""
+    import torch
+
+    from her_lab import runs
+    from her_lab.config import her_preset
+    from her_lab.train_her import train_her
+
+    cfg = her_preset("FetchReach-v4").replace(epochs=1, cycles=2, n_batches=2, batch_size=32, hidden_sizes=(16,),
+                                              test_episodes=2, clip_return=False, workers=1)
+    run_dir = tmp_path / "reach-seed0"
+    train_her("FetchReach-v4", cfg, seed=0, run_dir=run_dir, progress=False)
+    out = tmp_path / "range.json"
+    proc = run("benchmarks.target_range", str(run_dir), "--batches", "3", "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    row = json.loads(out.read_text())["runs"]["reach-seed0"]
+    assert row["samples"] == 3 * 32 and row["clip_return"] is False and row["range"] == "[-50, 0]"
+    assert row["min"] <= row["q001"] <= row["median"] <= row["q999"] <= row["max"]
+    assert (row["share_above_0"] > 0) == (row["max"] > 0)
+
+    ckpt = runs.load_checkpoint(run_dir / runs.CHECKPOINT)
+    critic = ckpt["agent"]["ddpg"]["critic_target"]
+    last_weight = [k for k in critic if k.endswith("weight")][-1]
+    critic[last_weight] = torch.zeros_like(critic[last_weight])
+    critic[last_weight.replace("weight", "bias")] = torch.full_like(critic[last_weight.replace("weight", "bias")], 10.0)
+    runs.atomic_torch_save(ckpt, run_dir / runs.CHECKPOINT)
+    proc = run("benchmarks.target_range", str(run_dir), "--batches", "3", "--out", str(out), "--update")
+    assert proc.returncode == 0, proc.stderr
+    row = json.loads(out.read_text())["runs"]["reach-seed0"]
+    assert row["share_above_0"] == 1.0 and row["share_below_lowest"] == 0.0
+    assert row["min"] == pytest.approx(-1 + 0.98 * 10, abs=1e-4) and row["max"] == pytest.approx(0.98 * 10, abs=1e-4)
