@@ -54,11 +54,12 @@ def critic_loss(q: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
 
 
 def actor_loss(q_of_pi: torch.Tensor, scaled_actions: torch.Tensor | None = None, action_l2: float = 0.0) -> torch.Tensor:
-    """-mean Q(s, mu(s)) (+ action_l2 * mean (mu(s)/max_u)^2, the HER action penalty).
+    """-mean Q(s, mu(s)) (+ action_l2 * mean u^2, the HER action penalty).
 
-    Descending this loss ascends J: with ``action_l2 = 0`` its gradient through Q and mu is
-    exactly the sampled deterministic policy gradient of Figure 1.1; the penalty adds a pull
-    of the actions towards 0.
+    ``scaled_actions`` u are mu(s) mapped to [-1, 1] (``ActionScale.unit``: mu(s)/max_u for a
+    box centred on 0). Descending this loss ascends J: with ``action_l2 = 0`` its gradient
+    through Q and mu is exactly the sampled deterministic policy gradient of Figure 1.1; the
+    penalty adds a pull of the actions towards the box's centre.
     """
     loss = -q_of_pi.mean()
     if action_l2 and scaled_actions is not None:
@@ -148,7 +149,7 @@ class DDPG:
         self.critic.requires_grad_(False)
         pi = self.actor(obs)
         q_of_pi = self.critic(obs, pi)
-        loss_pi = actor_loss(q_of_pi, pi / self.actor.scale.half_range, self.action_l2)
+        loss_pi = actor_loss(q_of_pi, self.actor.scale.unit(pi), self.action_l2)
         self.actor_opt.zero_grad(set_to_none=True)
         loss_pi.backward()
         self.actor_opt.step()

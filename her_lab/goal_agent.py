@@ -56,7 +56,7 @@ class GoalAgent:
             critic = PaperCritic(in_dim, low.numel(), cfg.hidden_sizes)
         else:
             actor = MLPActor(in_dim, low, high, cfg.hidden_sizes)
-            critic = MLPCritic(in_dim, low.numel(), cfg.hidden_sizes, (high - low) / 2)
+            critic = MLPCritic(in_dim, low, high, cfg.hidden_sizes)
         clip = (-1.0 / (1.0 - cfg.gamma), 0.0) if cfg.clip_return else None
         learner = BF16MatmulDDPG if cfg.bf16_matmuls else DDPG  # (her_lab.mixed_precision)
         self.ddpg = learner(actor, critic, actor_lr=cfg.actor_lr, critic_lr=cfg.critic_lr,

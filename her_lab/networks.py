@@ -41,6 +41,10 @@ class ActionScale(nn.Module):
     def forward(self, squashed: torch.Tensor) -> torch.Tensor:
         return self.center + self.half_range * squashed
 
+    def unit(self, action: torch.Tensor) -> torch.Tensor:
+        """The inverse: an action in [low, high] back to [-1, 1] (its centre to 0)."""
+        return (action - self.center) / self.half_range
+
 
 class PaperActor(nn.Module):
     """mu(s | theta^mu): s (B, obs_dim) -> a (B, act_dim), inside [low, high]."""
@@ -126,12 +130,16 @@ class MLPActor(nn.Module):
 
 
 class MLPCritic(nn.Module):
-    """Q(s || g, a): (B, in_dim), (B, act_dim) -> (B,). The action is scaled to [-1, 1]."""
+    """Q(s || g, a): (B, in_dim), (B, act_dim) -> (B,). The action enters scaled to [-1, 1]."""
 
-    def __init__(self, in_dim: int, act_dim: int, hidden: tuple[int, ...], act_half_range: torch.Tensor):
+    def __init__(self, in_dim: int, low: torch.Tensor, high: torch.Tensor, hidden: tuple[int, ...]):
         super().__init__()
-        self.net = mlp(in_dim + act_dim, hidden, 1)
-        self.register_buffer("act_half_range", act_half_range)
+        self.net = mlp(in_dim + low.numel(), hidden, 1)
+        # The half-range is stored with the weights (checkpoints hold it); the centre is 0 for
+        # every env in the course and comes from the env's box when the critic is built.
+        self.register_buffer("act_half_range", (high - low) / 2)
+        self.register_buffer("act_center", (high + low) / 2, persistent=False)
 
     def forward(self, obs: torch.Tensor, act: torch.Tensor) -> torch.Tensor:
-        return self.net(torch.cat([obs, act / self.act_half_range], dim=-1)).squeeze(-1)
+        unit_act = (act - self.act_center) / self.act_half_range
+        return self.net(torch.cat([obs, unit_act], dim=-1)).squeeze(-1)

@@ -176,7 +176,7 @@ def test_under_bf16_only_the_hidden_layers_leave_float32():
     assert dtypes == {"0": torch.float32, "2": torch.bfloat16, "4": torch.bfloat16, "6": torch.float32}
     # outside autocast the network is a plain float32 MLP, with the same parameter names as ever
     assert [k for k, _ in net.named_parameters()][::2] == ["0.weight", "2.weight", "4.weight", "6.weight"]
-    critic = MLPCritic(28, 4, (256, 256, 256), torch.ones(4))
+    critic = MLPCritic(28, -torch.ones(4), torch.ones(4), (256, 256, 256))
     assert critic(torch.randn(5, 28), torch.randn(5, 4)).dtype == torch.float32
 
 
@@ -253,3 +253,21 @@ def test_actor_loss_leaves_no_gradient_in_the_critic():
         assert p.grad is not None and torch.allclose(p.grad, q.grad, rtol=1e-5, atol=1e-8), name
     # ... while the actor did get the policy gradient
     assert all(p.grad is not None and p.grad.abs().sum() > 0 for p in agent.actor.parameters())
+
+
+def test_an_off_centre_box_enters_the_critic_and_the_penalty_centred():
+    """A box [0, 2]: its centre 1 is the unit action 0 for the critic and for the action penalty,
+    so the penalty pulls the actor towards the middle of the box, not towards its edge 0."""
+    low, high = torch.zeros(2), torch.full((2,), 2.0)
+    actor = MLPActor(3, low, high, (8,))
+    unit = actor.scale.unit(torch.tensor([[0.0, 1.0], [2.0, 1.5]]))
+    assert torch.allclose(unit, torch.tensor([[-1.0, 0.0], [1.0, 0.5]]))
+    assert torch.allclose(actor.scale.unit(actor.scale(torch.tensor([[-0.3, 0.9]]))), torch.tensor([[-0.3, 0.9]]))
+    critic = MLPCritic(3, low, high, (8,))
+    seen = {}
+    critic.net[0].register_forward_hook(lambda m, i, o: seen.__setitem__("x", i[0]))
+    critic(torch.zeros(1, 3), torch.tensor([[1.0, 2.0]]))
+    assert torch.allclose(seen["x"][0, 3:], torch.tensor([0.0, 1.0]))
+    # the checkpoint keeps the half-range as before; the centre is rebuilt from the box
+    assert "act_half_range" in critic.state_dict() and "act_center" not in critic.state_dict()
+    assert actor_loss(torch.zeros(1), actor.scale.unit(torch.ones(1, 2)), action_l2=1.0).item() == 0.0

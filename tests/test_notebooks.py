@@ -504,3 +504,43 @@ def _changed_shipped_files() -> str | None:
     except FileNotFoundError:
         return None
     return proc.stdout if proc.returncode == 0 else None
+
+
+def _listings(nb_path: Path):
+    """(cell index, qualified name, printed source) for each course.show_source listing in the
+    notebook's stored outputs."""
+    import re
+    pattern = re.compile(r"her_lab code \(([\w.]+)\):\n((?:    .*\n|\n)*)")
+    cells = json.loads(nb_path.read_text())["cells"]
+    for i, cell in enumerate(cells):
+        if cell["cell_type"] != "code":
+            continue
+        text = "".join("".join(o.get("text", "")) for o in cell.get("outputs", []) if o.get("output_type") == "stream")
+        for match in pattern.finditer(text):
+            yield i, match.group(1), match.group(2)
+
+
+def _resolve(qualified: str):
+    import importlib
+    parts = qualified.split(".")
+    for cut in range(len(parts) - 1, 0, -1):
+        try:
+            obj = importlib.import_module(".".join(parts[:cut]))
+        except ImportError:
+            continue
+        for name in parts[cut:]:
+            obj = getattr(obj, name)
+        return obj
+    raise ImportError(qualified)
+
+
+@pytest.mark.parametrize("nb_path", NOTEBOOKS, ids=lambda p: p.name)
+def test_source_listings_show_the_code_as_it_is(nb_path):
+    """A listing printed by course.show_source is stored output: it must be today's code, or the
+    learner reads a function that no longer exists in that form."""
+    import inspect
+    import textwrap
+    for i, name, printed in _listings(nb_path):
+        now = textwrap.dedent(inspect.getsource(_resolve(name)))
+        assert textwrap.dedent(printed).rstrip() == now.rstrip(), (
+            f"{nb_path.name} cell {i} lists {name} as it was; execute the notebook again")
