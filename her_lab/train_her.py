@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 import torch
 from tqdm import tqdm
@@ -29,7 +30,7 @@ from her_lab.buffers import MOVED_METRES, EpisodeBuffer
 from her_lab.config import CYCLE_SEED_STRIDE, ROUND_SEED_STRIDE, HERConfig, config_from_dict, config_to_dict
 from her_lab.envs import make_env, make_vector_env, object_rest_height
 from her_lab.goal_agent import GoalAgent, one_torch_thread
-from her_lab.her import HERBatch, sample_her_batch
+from her_lab.her import HERBatch, RewardFn, sample_her_batch
 from her_lab.plots import plot_run_curve
 from her_lab.rollout import collect_goal_episodes, concat_episodes, evaluate_goal_policy
 
@@ -180,7 +181,7 @@ class CycleResult:
     achieved_lifted: list[bool]
 
 
-def run_cycle(agent: GoalAgent, cfg: HERConfig, envs: Any, buffer: EpisodeBuffer, reward_fn: Any,
+def run_cycle(agent: GoalAgent, cfg: HERConfig, envs: gym.vector.VectorEnv, buffer: EpisodeBuffer, reward_fn: RewardFn,
               rng: np.random.Generator, horizon: int, episode_seed: int, sampler: Sampler | None = None) -> CycleResult:
     """One cycle of Figure 1.2: episodes with pi_b, store, normalise, n_batches updates, targets.
 
