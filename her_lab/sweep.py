@@ -52,6 +52,9 @@ VARIANTS: dict[str, list[str]] = {
     "no-grasped-starts": ["--set", "grasped_start_prob=0"],
     "no-action-penalty": ["--set", "action_l2=0"],
     "report-networks": ["--set", "networks=paper", "--set", "hidden_sizes=400,300", "--set", "critic_weight_decay=0.01"],
+    # report-networks' two halves apart: the DDPG paper's 400-300 layout, and the critic's weight decay
+    "paper-networks": ["--set", "networks=paper", "--set", "hidden_sizes=400,300"],
+    "critic-weight-decay": ["--set", "critic_weight_decay=0.01"],
     "moved-half": ["--set", "moved_share=0.5"],
     # the report's recipe read literally (config preset "report") and one of her_lab's ingredients added
     "report": _REPORT,
@@ -87,6 +90,8 @@ ABOUT: dict[str, str] = {
     "no-grasped-starts": "the preset, no episode starts grasped",
     "no-action-penalty": "the preset, without the action penalty",
     "report-networks": "the preset, with the report's 400-300 networks and weight decay",
+    "paper-networks": "the preset, with the report's 400-300 networks, no weight decay",
+    "critic-weight-decay": "the preset, with the report's critic weight decay (0.01)",
     "moved-half": "half of each minibatch from episodes that moved the object",
     "report": "the report's recipe, read literally",
     "report+future": "report, with future goals (k = 4) for final",

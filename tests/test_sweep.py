@@ -82,6 +82,19 @@ def test_report_networks_are_the_report_presets():
     assert cfg.replace(**{f: getattr(preset, f) for f in fields}) == preset
 
 
+def test_paper_networks_and_critic_weight_decay_split_report_networks():
+    from her_lab import cli
+
+    def config(variant):
+        args = cli.build_parser().parse_args(["train", "FetchPickAndPlace-v4", *VARIANTS[variant]])
+        return cli._apply_overrides(cli._her_config(args), args.set)
+
+    both, layout, decay, preset = (config(v) for v in ("report-networks", "paper-networks", "critic-weight-decay", "default"))
+    assert (layout.networks, layout.hidden_sizes, layout.critic_weight_decay) == (both.networks, both.hidden_sizes, preset.critic_weight_decay)
+    assert (decay.networks, decay.hidden_sizes, decay.critic_weight_decay) == (preset.networks, preset.hidden_sizes, both.critic_weight_decay)
+    assert layout.replace(critic_weight_decay=both.critic_weight_decay) == both
+
+
 def test_plan_refuses_unknown_variants_repeated_seeds_and_another_envs_runs(tmp_path):
     with pytest.raises(SweepError, match="unknown variant futur; choose from default"):
         plan("FetchReach-v4", ["futur"], [0], tmp_path)
