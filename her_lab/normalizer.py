@@ -12,7 +12,11 @@ import torch
 
 
 class Normalizer:
-    """Keeps sum, sum of squares and count of every sample seen; shape (dim,)."""
+    """Keeps sum, sum of squares and count of every sample seen; shape (dim,).
+
+    ``std`` is what normalising divides by (at least ``eps``); ``raw_std`` is the spread of the
+    data themselves, below ``eps`` for an input that hardly varies (a diagnostic, notebook 5).
+    """
 
     def __init__(self, dim: int, eps: float = 0.01, clip: float = 5.0, obs_clip: float = 200.0):
         self.dim, self.eps, self.clip, self.obs_clip = dim, eps, clip, obs_clip
@@ -21,6 +25,7 @@ class Normalizer:
         self.count = 0
         self.mean = np.zeros(dim, dtype=np.float64)
         self.std = np.ones(dim, dtype=np.float64)
+        self.raw_std = np.zeros(dim, dtype=np.float64)
 
     def update(self, x: np.ndarray) -> None:
         """Add samples of shape (..., dim) to the statistics."""
@@ -53,11 +58,11 @@ class Normalizer:
     def _recompute(self) -> None:
         """mean = sum / n, std = sqrt(sumsq / n - mean^2) (at least eps); 0 and 1 before any sample."""
         if not self.count:
-            self.mean, self.std = np.zeros(self.dim), np.ones(self.dim)
+            self.mean, self.std, self.raw_std = np.zeros(self.dim), np.ones(self.dim), np.zeros(self.dim)
             return
         self.mean = self.sum / self.count
-        var = np.maximum(self.sumsq / self.count - np.square(self.mean), 0.0)
-        self.std = np.maximum(np.sqrt(var), self.eps)
+        self.raw_std = np.sqrt(np.maximum(self.sumsq / self.count - np.square(self.mean), 0.0))
+        self.std = np.maximum(self.raw_std, self.eps)
 
 
 class IdentityNormalizer(Normalizer):

@@ -10,6 +10,7 @@ def test_normalizer_matches_numpy(rng):
         norm.update(chunk)
     assert np.allclose(norm.mean, data.mean(0))
     assert np.allclose(norm.std, np.maximum(data.std(0), 0.01))
+    assert np.allclose(norm.raw_std, data.std(0)) and norm.raw_std[2] < norm.eps  # the third input: below the floor
     x = rng.normal(size=(10, 4)) * 100
     expected = np.clip((x - data.mean(0)) / np.maximum(data.std(0), 0.01), -5, 5)
     assert np.allclose(norm.normalize(x), expected, atol=1e-5)
