@@ -56,7 +56,7 @@ class Normalizer:
         self._recompute()
 
     def _recompute(self) -> None:
-        """mean = sum / n, std = sqrt(sumsq / n - mean^2) (at least eps); 0 and 1 before any sample."""
+        """mean = sum / n, raw_std = sqrt(sumsq / n - mean^2), std = max(raw_std, eps); 0 and 1 before any sample."""
         if not self.count:
             self.mean, self.std, self.raw_std = np.zeros(self.dim), np.ones(self.dim), np.zeros(self.dim)
             return

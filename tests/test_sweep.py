@@ -69,12 +69,18 @@ def test_every_variant_builds_a_valid_config(variant):
     assert (cfg.workers, cfg.torch_threads) == (2, 2)
 
 
-def test_report_networks_are_the_report_presets():
+def _pick_and_place_config(variant: str):
+    """The HERConfig that `her-lab train FetchPickAndPlace-v4` builds from a variant's flags."""
     from her_lab import cli
+
+    args = cli.build_parser().parse_args(["train", "FetchPickAndPlace-v4", *VARIANTS[variant]])
+    return cli._apply_overrides(cli._her_config(args), args.set)
+
+
+def test_report_networks_are_the_report_presets():
     from her_lab.config import her_preset
 
-    args = cli.build_parser().parse_args(["train", "FetchPickAndPlace-v4", *VARIANTS["report-networks"]])
-    cfg = cli._apply_overrides(cli._her_config(args), args.set)
+    cfg = _pick_and_place_config("report-networks")
     report, preset = her_preset("FetchPickAndPlace-v4", "report"), her_preset("FetchPickAndPlace-v4", "fast")
     fields = ("networks", "hidden_sizes", "critic_weight_decay")
     assert [getattr(cfg, f) for f in fields] == [getattr(report, f) for f in fields]
@@ -83,13 +89,7 @@ def test_report_networks_are_the_report_presets():
 
 
 def test_paper_networks_and_critic_weight_decay_split_report_networks():
-    from her_lab import cli
-
-    def config(variant):
-        args = cli.build_parser().parse_args(["train", "FetchPickAndPlace-v4", *VARIANTS[variant]])
-        return cli._apply_overrides(cli._her_config(args), args.set)
-
-    both, layout, decay, preset = (config(v) for v in ("report-networks", "paper-networks", "critic-weight-decay", "default"))
+    both, layout, decay, preset = (_pick_and_place_config(v) for v in ("report-networks", "paper-networks", "critic-weight-decay", "default"))
     assert (layout.networks, layout.hidden_sizes, layout.critic_weight_decay) == (both.networks, both.hidden_sizes, preset.critic_weight_decay)
     assert (decay.networks, decay.hidden_sizes, decay.critic_weight_decay) == (preset.networks, preset.hidden_sizes, both.critic_weight_decay)
     assert layout.replace(critic_weight_decay=both.critic_weight_decay) == both
