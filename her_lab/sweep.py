@@ -79,6 +79,10 @@ VARIANTS: dict[str, list[str]] = {
     # is the set sufficient, with the report's `final` and with `future`?
     "report+four": _REPORT_FOUR,
     "report+four+future": [*_REPORT_FOUR, "--strategy", "future", "--k", "4"],
+    # cheaper updates for the same recipe: smaller batches (and more of them), or narrower networks
+    "batch-1024": ["--set", "batch_size=1024"],
+    "batch-512-updates-80": ["--set", "batch_size=512", "--set", "n_batches=80"],
+    "networks-2x256": ["--set", "hidden_sizes=256,256"],
 }
 
 # what each variant changes, in words (notebook 5's tables and plots label runs with these)
@@ -114,6 +118,9 @@ ABOUT: dict[str, str] = {
     "report+grasped-starts+future": "report, grasped starts and future (k = 4)",
     "report+four": "report, with normalisation, 3x256 networks, grasped starts, non-terminal time limits",
     "report+four+future": "report+four, with future goals (k = 4)",
+    "batch-1024": "the preset, batches of 1024 for 2048",
+    "batch-512-updates-80": "the preset, 80 updates of batch 512 per cycle for 40 of 2048",
+    "networks-2x256": "the preset, with 2x256 networks for 3x256",
 }
 
 FINAL_EVAL = runs.FINAL_EVAL
