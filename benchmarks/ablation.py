@@ -3,65 +3,42 @@
     python -m benchmarks.ablation FetchPush-v4 --variants future final episode random none \
         --seeds 0 1 --epochs 10 --out assets/ablations
 
-Each variant is a set of `her-lab train` flags; runs land in OUT/ENV/VARIANT-seedS/ and the
-plot of test success against env steps (mean over seeds, min-max band) in OUT/ENV.png.
-Runs already complete are skipped, a killed one is resumed, so the script can be re-run.
-The variants are `her-lab sweep`'s (her_lab.sweep.VARIANTS); `her-lab sweep` runs such a grid
-on Ray with statistics over seeds, this script one run after another.
+The variants are rows of ``her_lab.experiment.VARIANTS``; the runs go through the experiment
+layer's serial backend (one after another, each the preset's layout) into
+OUT/ENV/VARIANT-seedS/, as `her-lab sweep --backend serial --out OUT/ENV` would lay them out.
+Runs already complete are skipped, a killed one is resumed, so the script can be re-run. This
+script's own view is the plot of test success against env steps (one line per seed, an
+optional moving average) in OUT/ENV.png, and a table with each seed's steps to 0.5 and 0.9.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
 
 from benchmarks.common import with_provenance
-from her_lab import runs, stats, sweep
+from her_lab import experiment, runs, stats
+from her_lab.experiment import VARIANTS
 from her_lab.plots import save_figure
-from her_lab.runs import CHECKPOINT, METRICS, read_metrics
-from her_lab.sweep import VARIANTS
 
 
-def run_variant(env_id: str, variant: str, seed: int, epochs: int, out: Path, extra: list[str]) -> Path:
-    run_dir = out / env_id / f"{variant}-seed{seed}"
-    if not runs.is_finished(run_dir, epochs):
-        resume = ["--resume"] if (run_dir / CHECKPOINT).exists() else ["--force"]
-        cmd = ["her-lab", "train", env_id, *VARIANTS[variant], "--seed", str(seed), "--epochs", str(epochs),
-               "--run-dir", str(run_dir), "--no-progress", *extra, *resume]
-        print(" ".join(cmd), flush=True)
-        subprocess.run([sys.executable, "-m", "her_lab.cli", *cmd[1:]], check=True)
-    return run_dir
-
-
-def final_eval(run_dir: Path, budget_epochs: int, episodes: int) -> float | None:
-    """Success of the run's agent at the budget's last epoch on ``episodes`` test episodes
-    (eval seed 0: the same goals for every variant), cached in run_dir/final_eval.json.
-    None when the checkpoint is missing (ablation weights stay local) or from another epoch."""
-    cached = runs.final_eval(run_dir, episodes, budget_epochs)
-    if cached is not None:
-        return cached["success_rate"]
-    if not (run_dir / CHECKPOINT).exists():
-        return None
-    from her_lab.evaluate import evaluate_checkpoint
-    from her_lab.runs import load_checkpoint
-
-    ckpt = load_checkpoint(run_dir / CHECKPOINT)
-    if ckpt["progress"]["epoch"] != budget_epochs:
-        return None
-    result = evaluate_checkpoint(ckpt, episodes, seed=0, workers=1)
-    runs.write_final_eval(run_dir, {"epoch": budget_epochs, "episodes": episodes, "seed": 0,
-                                    "success_rate": result["success_rate"]})
-    return result["success_rate"]
+def plan(env_id: str, variants: list[str], seeds: list[int], epochs: int, out: Path, extra: list[str],
+         eval_episodes: int) -> list[experiment.Job]:
+    """The grid under OUT/ENV_ID/, each run in its preset's layout; ``extra``: `--set` text."""
+    overrides = dict(experiment.parse_assignments(experiment.build_config(env_id), extra[1::2])) if extra else {}
+    if extra and any(flag != "--set" for flag in extra[::2]):
+        raise SystemExit(f"-- {' '.join(extra)}: give extra config fields as --set FIELD=VALUE")
+    return experiment.plan(env_id, variants, seeds, out / env_id, epochs, overrides, cpus_per_run=None,
+                           eval_episodes=eval_episodes)
 
 
 def do_nothing_success(env_id: str, out: Path, episodes: int) -> float:
     """The zero action's success on the same test goals, cached in OUT/ENV_ID/do_nothing.json."""
-    return sweep.do_nothing_success(env_id, out / env_id, episodes)
+    return experiment.do_nothing(env_id, out / env_id, episodes)["success_rate"]
 
 
 def _label(variant: str, n: int, seeds: list[int] | None) -> str:
@@ -161,23 +138,18 @@ def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     extra = argv[argv.index("--") + 1:] if "--" in argv else []  # more her-lab train flags, after --
     args = parser.parse_args(argv[: argv.index("--")] if "--" in argv else argv)
-    # Seed-major order: a sweep stopped part-way still covers every variant once.
-    for seed in args.seeds:
-        for variant in args.variants:
-            if not args.plot_only:
-                run_variant(args.env_id, variant, seed, args.epochs, args.out, extra)
+    jobs = plan(args.env_id, args.variants, args.seeds, args.epochs, args.out, extra, args.eval_episodes)
+    if not args.plot_only:
+        experiment.run_jobs(jobs, backend="serial", progress=False)
     results: dict[str, list[list[dict]]] = {}
     seeds_of: dict[str, list[int]] = {}
     evals: dict[str, list[float | None]] = {}
     for variant in args.variants:
-        found = [args.out / args.env_id / f"{variant}-seed{s}" / METRICS for s in args.seeds]
-        rows = [read_metrics(f)[: args.epochs] for f in found if f.exists()]  # the equal budget
-        if rows:
-            results[variant] = rows
-            seeds_of[variant] = [s for s, f in zip(args.seeds, found) if f.exists()]
-            evals[variant] = [final_eval(f.parent, args.epochs, args.eval_episodes)
-                              if args.eval_episodes and len(r) == args.epochs else None
-                              for f, r in zip([f for f in found if f.exists()], rows)]
+        found = [j for j in jobs if j.variant == variant and (j.run_dir / runs.METRICS).exists()]
+        if found:  # partial runs too, as far as they got within the equal budget
+            results[variant] = [runs.read_run_metrics(j.run_dir)[: args.epochs] for j in found]
+            seeds_of[variant] = [j.seed for j in found]
+            evals[variant] = [(experiment.finished(j) or {}).get("success_rate") for j in found]
     if not results:
         print(f"no runs of {args.env_id} under {args.out} for variants {args.variants} and seeds {args.seeds}; "
               "run without --plot-only to train them", file=sys.stderr)

@@ -11,7 +11,7 @@ already in ``--out`` (recorded on the same episodes) and adds or replaces the on
 a run trained later joins the table without the weights of the earlier ones (ablation runs
 keep no weights in the repository).
 
-``--test-goals`` plays the final evaluation's episodes again instead (``sweep.evaluate_final``:
+``--test-goals`` plays the final evaluation's episodes again instead (``experiment.evaluate_final``:
 one env, eval seed 0, 100 episodes unless ``--episodes`` says otherwise) and reports only the
 success on them, split by goal height, so the split is on the goals of the sweep's table; a run
 whose final_eval.json scores these episodes differently is reported, not hidden.
@@ -41,7 +41,7 @@ DO_NOTHING = "do-nothing:"
 
 def on_test_goals(checkpoint: Path | str, episodes: int) -> dict:
     """Success on the final evaluation's episodes (``evaluate.evaluate_checkpoint`` in one env,
-    eval seed 0, as ``sweep.evaluate_final`` plays them), split by goal height where the task
+    eval seed 0, as ``experiment.evaluate_final`` plays them), split by goal height where the task
     sets goals in the air; ``final_eval`` is the run's cached score of them.
     ``checkpoint`` "do-nothing:ENV_ID" scores the zero action on the same episodes."""
     if str(checkpoint).startswith(DO_NOTHING):

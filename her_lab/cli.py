@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import argparse
-import enum
+import contextlib
+import io
 import json
 import os
 import shlex
@@ -119,10 +120,12 @@ def build_parser() -> argparse.ArgumentParser:
     sw = sub.add_parser("sweep", help="a grid of (variant, seed) training runs on Ray, with statistics over seeds",
                         description="Extra `her-lab train` flags for every run go after --, e.g. -- --set batch_size=512")
     sw.add_argument("env_id", help="FetchReach-v4, FetchPush-v4 or FetchPickAndPlace-v4")
-    sw.add_argument("--variants", nargs="+", default=["default"], help="named bundles of train flags (her_lab.sweep.VARIANTS)")
+    sw.add_argument("--variants", nargs="+", default=["default"], help="named changes to the preset (her_lab.experiment.VARIANTS)")
     sw.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2, 3, 4])
     sw.add_argument("--epochs", type=_positive, default=None, help="the budget of every run (default: the preset's)")
     sw.add_argument("--out", type=Path, required=True, help="a folder: one run directory per (variant, seed)")
+    sw.add_argument("--backend", choices=("ray", "serial"), default="ray",
+                    help="ray: runs side by side as Ray tasks (default); serial: one after another, without Ray")
     sw.add_argument("--address", default=None, help="an existing Ray cluster (HOST:PORT, ray://HOST:PORT or auto); "
                                                     "default: a local Ray, one run per core")
     sw.add_argument("--cpus-per-run", type=_positive, default=1, help="env processes and torch threads of each run")
@@ -143,79 +146,42 @@ def _device(name: str) -> str:
     return name
 
 
-def _ddpg_config(args: argparse.Namespace):
-    """Preset (default "fast") with --steps and --noise applied."""
-    from her_lab.config import ddpg_preset
+def _flag_changes(args: argparse.Namespace, base) -> dict:
+    """The config fields `her-lab train`'s own flags set (``--set`` apart), given the preset ``base``."""
+    from her_lab.config import HERConfig
     from her_lab.noise import NoiseKind
 
-    try:
-        cfg = ddpg_preset(args.preset or "fast")
-    except KeyError as err:
-        raise UsageError(err.args[0]) from None
-    if args.steps is not None:
-        cfg = cfg.replace(total_steps=args.steps, eval_every=min(cfg.eval_every, args.steps))
-    if args.noise is not None:
-        cfg = cfg.replace(noise=NoiseKind.parse(args.noise))
-    return cfg
-
-
-def _her_config(args: argparse.Namespace):
-    from her_lab.config import her_preset
-
-    try:
-        cfg = her_preset(args.env_id, args.preset or "fast")
-    except KeyError as err:
-        raise UsageError(err.args[0]) from None
     changes: dict = {}
-    for name in ("strategy", "k", "epochs", "cycles"):
-        if getattr(args, name) is not None:
-            changes[name] = getattr(args, name)
-    if args.workers is not None:
-        changes["workers"] = args.workers
-        per = cfg.episodes_per_cycle // cfg.workers
-        changes["episodes_per_cycle"] = max(1, per) * args.workers
-    if args.no_normalize:
-        changes["normalize"] = False
-    if args.no_target_clip:
-        changes["clip_return"] = False
-    if args.terminal_timeouts:
-        changes["terminal_on_timeout"] = True
+    if isinstance(base, HERConfig):
+        for name in ("strategy", "k", "epochs", "cycles"):
+            if getattr(args, name) is not None:
+                changes[name] = getattr(args, name)
+        if args.workers is not None:  # (more workers, more episodes per cycle: each keeps its share)
+            changes["workers"] = args.workers
+            changes["episodes_per_cycle"] = max(1, base.episodes_per_cycle // base.workers) * args.workers
+        if args.no_normalize:
+            changes["normalize"] = False
+        if args.no_target_clip:
+            changes["clip_return"] = False
+        if args.terminal_timeouts:
+            changes["terminal_on_timeout"] = True
+        return changes
+    if args.steps is not None:
+        changes.update(total_steps=args.steps, eval_every=min(base.eval_every, args.steps))
+    if args.noise is not None:
+        changes["noise"] = NoiseKind.parse(args.noise)
+    return changes
+
+
+def train_config(args: argparse.Namespace):
+    """The config `her-lab train` flags ask for: the preset, its flags' changes, then ``--set``
+    (experiment.build_config: the one way from a preset to a config)."""
+    from her_lab.experiment import ExperimentError, build_config
+
     try:
-        return cfg.replace(**changes)
-    except ValueError as err:
-        raise UsageError(str(err)) from None
-
-
-def _apply_overrides(cfg, assignments: list[str]):
-    """``--set field=value``: parse each value as the field's current type."""
-    import dataclasses
-
-    fields = {f.name for f in dataclasses.fields(cfg)}
-    changes = {}
-    for text in assignments:
-        name, sep, raw = text.partition("=")
-        if not sep or name not in fields:
-            raise UsageError(f"--set {text!r}: expected FIELD=VALUE with FIELD one of {sorted(fields)}")
-        current = getattr(cfg, name)
-        try:
-            if isinstance(current, bool):
-                value = {"true": True, "false": False, "1": True, "0": False}[raw.lower()]
-            elif isinstance(current, tuple):
-                value = tuple(int(x) for x in raw.split(","))
-            elif isinstance(current, enum.Enum):
-                value = type(current).parse(raw)  # GoalStrategy, NoiseKind: the error names the choices
-            else:
-                value = type(current)(raw)
-        except ValueError as err:
-            if isinstance(current, enum.Enum):
-                raise UsageError(f"--set {text!r}: {err}") from None
-            raise UsageError(f"--set {text!r}: {raw!r} is not a valid {type(current).__name__}") from None
-        except KeyError:
-            raise UsageError(f"--set {text!r}: {raw!r} is not a valid {type(current).__name__}") from None
-        changes[name] = value
-    try:
-        return cfg.replace(**changes)
-    except ValueError as err:
+        base = build_config(args.env_id, args.preset)
+        return build_config(args.env_id, args.preset, _flag_changes(args, base), args.set)
+    except ExperimentError as err:
         raise UsageError(str(err)) from None
 
 
@@ -237,7 +203,7 @@ def cmd_train(args: argparse.Namespace) -> int:
         from her_lab.config import config_from_dict
         from her_lab.train_her import train_her
 
-        cfg = _apply_overrides(_her_config(args), args.set)
+        cfg = train_config(args)
         resume = runs.prepare_run_dir(run_dir, args.resume, args.force)
         if resume:
             ckpt = runs.load_checkpoint(run_dir / runs.CHECKPOINT, args.env_id)
@@ -254,7 +220,7 @@ def cmd_train(args: argparse.Namespace) -> int:
 
     if any(getattr(args, n) is not None for n in ("strategy", "k", "epochs", "cycles", "workers")):
         raise UsageError(f"--strategy/--k/--epochs/--cycles/--workers are HER options; {args.env_id} trains with DDPG")
-    cfg = _apply_overrides(_ddpg_config(args), args.set)
+    cfg = train_config(args)
     if args.resume:
         raise UsageError("--resume is for HER runs; a DDPG run takes minutes, start it again (--force)")
     runs.prepare_run_dir(run_dir, resume=False, force=args.force)
@@ -438,7 +404,6 @@ def cmd_view(args: argparse.Namespace) -> int:
 
 def _follow_run(args: argparse.Namespace, run_dir: Path) -> int:
     """`her-lab view RUN_DIR`: replay each new epoch's agent of a training run as it learns."""
-    import time
 
     import torch
 
@@ -446,6 +411,7 @@ def _follow_run(args: argparse.Namespace, run_dir: Path) -> int:
     from her_lab.runs import CHECKPOINT, run_env_id
     from her_lab.viewer import ReplayViewer
     from her_lab.viewer.follow import RunFollower, check_run_dir, replay_epoch
+    from her_lab.viewer.watch import wait_for_file
 
     try:
         check_run_dir(run_dir)
@@ -461,8 +427,7 @@ def _follow_run(args: argparse.Namespace, run_dir: Path) -> int:
     checkpoint = run_dir / CHECKPOINT
     if not checkpoint.exists():
         print(f"her_lab viewer: waiting for {checkpoint} (written at the end of the run's first epoch)", flush=True)
-        while not checkpoint.exists():
-            time.sleep(2.0)
+        wait_for_file(checkpoint)
     replay = replay_epoch(run_dir, args.episodes, args.seed)
     viewer = ReplayViewer(replay.recording, agent=replay.agent, port=args.port, host=args.host).start()
     follower = RunFollower(viewer, run_dir, args.episodes, args.seed)
@@ -491,15 +456,48 @@ def _view_two(args: argparse.Namespace) -> int:
     return 0
 
 
+def _sweep_overrides(env_id: str, extra: list[str]) -> dict:
+    """The config changes that train flags after `her-lab sweep ... --` ask of every run: the
+    HER flags (--strategy, --k, --cycles, --workers, --no-normalize, ...) and --set."""
+    from her_lab.envs import check_env_id, is_goal_env_id
+    from her_lab.experiment import ExperimentError, build_config, parse_assignments
+
+    check_env_id(env_id)
+    if not is_goal_env_id(env_id):
+        return {}  # (the sweep refuses the env itself)
+    said = io.StringIO()
+    try:
+        with contextlib.redirect_stderr(said):
+            args = build_parser().parse_args(["train", env_id, *extra])
+    except SystemExit:
+        why = said.getvalue().strip().splitlines()[-1:] or [""]
+        raise UsageError(f"-- {' '.join(extra)}: not `her-lab train` flags ({why[0].split('error: ')[-1]}; "
+                         "see her-lab train --help)") from None
+    given = [flag for flag, value in (("--preset", args.preset), ("--seed", args.seed != 0 or None),
+                                      ("--run-dir", args.run_dir), ("--resume", args.resume or None),
+                                      ("--epochs", args.epochs)) if value is not None]
+    if given:
+        raise UsageError(f"-- {' '.join(given)}: the sweep sets these itself (use --variants, --seeds and --epochs)")
+    try:
+        base = build_config(env_id)
+        changes = _flag_changes(args, base)
+        return {**changes, **parse_assignments(base.replace(**changes), args.set)}
+    except (ExperimentError, ValueError) as err:
+        raise UsageError(str(err)) from None
+
+
 def cmd_sweep(args: argparse.Namespace) -> int:
-    from her_lab.sweep import resummarise, sweep, table
+    from her_lab.experiment import table
+    from her_lab.sweep import resummarise, sweep
 
     if args.summarise_only:
         print(table(resummarise(args.env_id, args.out, args.eval_episodes)))
         return 0
     command = "her-lab " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv[1:2] == ["sweep"] else ""
-    summary = sweep(args.env_id, args.variants, args.seeds, args.out, args.epochs, args.extra, args.address,
-                    args.cpus_per_run, args.eval_episodes, progress=not args.no_progress, command=command)
+    overrides = _sweep_overrides(args.env_id, args.extra) if args.extra else {}
+    summary = sweep(args.env_id, args.variants, args.seeds, args.out, args.epochs, overrides, args.address,
+                    args.cpus_per_run, args.eval_episodes, progress=not args.no_progress, command=command,
+                    backend=args.backend)
     print(table(summary))
     print(f"summary: {args.out / 'summary.json'}, plot: {args.out / 'summary.png'}")
     for name, error in summary["failed"].items():
@@ -509,9 +507,9 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     from her_lab.envs import EnvError
+    from her_lab.experiment import ExperimentError
     from her_lab.record import RecordingError
     from her_lab.runs import CheckpointError, RunDirError, TrainingInterrupted
-    from her_lab.sweep import SweepError
 
     argv = list(sys.argv[1:] if argv is None else argv)
     extra: list[str] = []
@@ -522,7 +520,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     handlers = {"train": cmd_train, "eval": cmd_eval, "record": cmd_record, "view": cmd_view, "sweep": cmd_sweep}
     try:
         return handlers[args.command](args)
-    except (UsageError, EnvError, CheckpointError, RunDirError, RecordingError, SweepError) as err:
+    except (UsageError, EnvError, CheckpointError, RunDirError, RecordingError, ExperimentError) as err:
         print(f"her-lab {args.command}: error: {err}", file=sys.stderr)
         return EXIT_USAGE
     except FloatingPointError as err:

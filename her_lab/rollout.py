@@ -84,8 +84,9 @@ def evaluate_goal_policy(
 
 
 def episode_scores(eps: dict[str, np.ndarray]) -> dict[str, float]:
-    """Success rate and the mean and std of the returns of ``collect_goal_episodes``' episodes."""
+    """Success rate (and the count of successful episodes), and the mean and std of the returns of
+    ``collect_goal_episodes``' episodes."""
     success = eps["success"].astype(np.float64)  # (0.15, not float32's 0.15000000596)
     returns = eps["reward"].sum(axis=1, dtype=np.float64)
     return {"success_rate": float(success.mean()), "mean_return": float(returns.mean()),
-            "std_return": float(returns.std()), "episodes": int(len(success))}
+            "std_return": float(returns.std()), "episodes": int(len(success)), "successes": int(success.sum())}

@@ -211,6 +211,25 @@ def read_metrics(path: Path) -> list[dict[str, float]]:
                 for row in csv.DictReader(f)]
 
 
+def read_run_metrics(run_dir: Path) -> list[dict[str, float]]:
+    """A run's metrics.csv rows, each with its test counts (``test_successes`` of
+    ``test_episodes``): rows written before runs kept counts get them from their success rate
+    and the run's ``test_episodes`` (config.json; without one they stay rates, which
+    stats.steps_to_reach reads as fractions). RunDirError where a rate is no count of them."""
+    run_dir = Path(run_dir)
+    rows = read_metrics(run_dir / METRICS)
+    missing = [r for r in rows if not r.get("test_successes", float("nan")) >= 0]
+    if missing and (run_dir / CONFIG).exists():
+        episodes = int(read_config(run_dir)["config"]["test_episodes"])
+        for row in missing:
+            count = round(row["test_success"] * episodes)
+            if abs(count / episodes - row["test_success"]) > 1e-6:
+                raise RunDirError(f"{run_dir / METRICS}: epoch {row['epoch']:.0f}'s test success "
+                                  f"{row['test_success']} is not a count of {episodes} episodes")
+            row["test_successes"], row["test_episodes"] = float(count), float(episodes)
+    return rows
+
+
 def write_config(meta: dict[str, Any], path: Path, resumed: bool = False) -> None:
     """Write config.json with the provenance of this start (her_lab.provenance): a fresh run
     records where it started; a resumed one keeps that and adds where it was resumed."""
@@ -235,7 +254,7 @@ def read_config(path: Path) -> dict[str, Any]:
 # The one place that reads a run directory's state: the sweep, the benchmarks, the viewer
 # and the notebooks ask these rather than probing the files themselves.
 FINAL_EVAL = "final_eval.json"
-"""The final agent's score on fixed test goals (her_lab.sweep.evaluate_final writes it)."""
+"""The final agent's score on fixed test goals (her_lab.experiment.evaluate_final writes it)."""
 
 
 def is_run_dir(path: Path) -> bool:

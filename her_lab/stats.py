@@ -10,6 +10,7 @@ With one task the paper's stratified bootstrap is the plain bootstrap over runs.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from fractions import Fraction
 
 import numpy as np
 from scipy import stats as _scipy_stats
@@ -37,22 +38,35 @@ def bootstrap_ci(values: Sequence[float], confidence: float = 0.95, n_resamples:
     return float(result.confidence_interval.low), float(result.confidence_interval.high)
 
 
-FLOAT32_SLACK = 1e-6
-"""How far below a level a stored success may be and still count: float32 rounding, no more."""
-
-
 def steps_to_reach(rows: Sequence[dict], level: float, smooth: int = 3, key: str = "env_steps") -> float | None:
-    """``key`` (env steps, or wall_time) at the first epoch whose moving average over ``smooth``
-    epochs of test success is >= ``level``; None if the run never gets there. One lucky epoch
-    of 20 test episodes does not count as reaching it. Runs store test success as float32
-    (0.9 reads 0.8999999762), so the comparison allows 1e-6: far below the 1/60 that separates
-    two 3-epoch means of 20-episode tests."""
-    success = np.array([r["test_success"] for r in rows], dtype=np.float64)
-    if len(success) < smooth:
+    """``key`` (env steps, or wall_time) at the first epoch whose test success over the last
+    ``smooth`` epochs is >= ``level``; None if the run never gets there. One lucky epoch of 20
+    test episodes does not count as reaching it. Counted in episodes (``test_successes`` of
+    ``test_episodes``, as runs.read_run_metrics gives every row), the comparison is exact: 54
+    of 60 is 0.9, however a float would round it."""
+    if len(rows) < smooth:
         return None
-    average = np.convolve(success, np.ones(smooth) / smooth, mode="valid")
-    hits = np.flatnonzero(average >= level - FLOAT32_SLACK)
-    return float(rows[hits[0] + smooth - 1][key]) if len(hits) else None
+    level_fraction = Fraction(str(level))
+    for end in range(smooth, len(rows) + 1):
+        window = rows[end - smooth:end]
+        successes, episodes = _test_counts(window)
+        if successes * level_fraction.denominator >= level_fraction.numerator * episodes:
+            return float(rows[end - 1][key])
+    return None
+
+
+def _test_counts(rows: Sequence[dict]) -> tuple[Fraction, int]:
+    """Successful and total test episodes of ``rows``. A row without counts (one built by hand,
+    or read with runs.read_metrics) counts as one episode scoring its success rate, read as the
+    nearest fraction of a few hundred episodes (float32's 0.8999999762 is 9/10)."""
+    if all(_has_counts(r) for r in rows):
+        return Fraction(sum(int(r["test_successes"]) for r in rows)), sum(int(r["test_episodes"]) for r in rows)
+    return sum((Fraction(float(r["test_success"])).limit_denominator(1000) for r in rows), Fraction(0)), len(rows)
+
+
+def _has_counts(row: dict) -> bool:
+    count = row.get("test_successes")
+    return count is not None and count == count  # (NaN: a row written before counts were kept)
 
 
 def band_over_steps(curves: Sequence[Sequence[dict]]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

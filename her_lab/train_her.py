@@ -228,7 +228,8 @@ def replay_shares(batch: HERBatch, buffer: EpisodeBuffer) -> dict[str, float]:
 def _epoch_row(epoch: int, env_steps: int, buffer: EpisodeBuffer, agent: GoalAgent, wall: float,
                train_success: list[float], test: dict[str, float], losses: list[dict[str, float]],
                moved: list[bool], lifted: list[bool]) -> dict[str, Any]:
-    """One metrics.csv row. Besides success and losses, the diagnostics of a run that does not
+    """One metrics.csv row. Test success is kept as a rate and as counts (``test_successes`` of
+    ``test_episodes``: thresholds on counts are exact). Besides success and losses, the diagnostics of a run that does not
     take off: ``achieved_moved`` (share of training episodes whose achieved goal, the object on
     Push and PickAndPlace, moved ``MOVED_METRES``), ``achieved_lifted`` (share whose achieved
     goal was in the air at some step, grasped starts included),
@@ -240,7 +241,7 @@ def _epoch_row(epoch: int, env_steps: int, buffer: EpisodeBuffer, agent: GoalAge
         "epoch": epoch, "env_steps": env_steps, "episodes": buffer.episodes_seen,
         "updates": agent.ddpg.updates, "wall_time": round(wall, 2),
         "train_success": float(np.mean(train_success)), "test_success": test["success_rate"],
-        "test_return": test["mean_return"],
+        "test_successes": test["successes"], "test_episodes": test["episodes"], "test_return": test["mean_return"],
         "critic_loss": float(np.mean([x["critic_loss"] for x in losses])),
         "actor_loss": float(np.mean([x["actor_loss"] for x in losses])),
         "mean_q": float(np.mean([x["mean_q"] for x in losses])),

@@ -268,12 +268,12 @@ def test_take_off_per_variant_draws_each_variant_over_the_epochs_all_its_seeds_l
 
 
 def test_final_actions_on_the_test_goals_replays_the_final_evaluation(tmp_path):
-    """--test-goals scores the episodes sweep.evaluate_final scored (one env, eval seed 0), splits
+    """--test-goals scores the episodes experiment.evaluate_final scored (one env, eval seed 0), splits
     them by goal height, says when a run's final_eval.json disagrees, and keeps the two kinds of
     file apart."""
     import shutil
 
-    from her_lab.sweep import evaluate_final, plan
+    from her_lab.experiment import evaluate_final, plan
     job = plan("FetchPickAndPlace-v4", ["default"], [1], tmp_path, epochs=70, eval_episodes=4)[0]
     run_dir = job.run_dir
     run_dir.mkdir()

@@ -174,23 +174,22 @@ def test_same_seed_same_training(tmp_path):
 
 
 def test_set_overrides_config_fields():
-    from her_lab.cli import _apply_overrides
-    from her_lab.config import her_preset
+    from her_lab.experiment import build_config
 
-    cfg = _apply_overrides(her_preset("FetchPush-v4"), ["polyak=0.8", "normalize=false", "hidden_sizes=64,64"])
+    cfg = build_config("FetchPush-v4", assignments=["polyak=0.8", "normalize=false", "hidden_sizes=64,64"])
     assert cfg.polyak == 0.8 and cfg.normalize is False and cfg.hidden_sizes == (64, 64)
 
 
 def test_strategy_and_noise_parse_to_their_enums():
-    from her_lab.cli import UsageError, _apply_overrides, build_parser
-    from her_lab.config import ddpg_preset, her_preset
+    from her_lab.cli import build_parser
+    from her_lab.experiment import ExperimentError, build_config
     from her_lab.her import GoalStrategy
     from her_lab.noise import NoiseKind
 
-    assert _apply_overrides(her_preset("FetchPush-v4"), ["strategy=final"]).strategy is GoalStrategy.FINAL
-    assert _apply_overrides(ddpg_preset("fast"), ["noise=ou"]).noise is NoiseKind.OU
-    with pytest.raises(UsageError, match="unknown noise 'pink'; choose one of"):
-        _apply_overrides(ddpg_preset("fast"), ["noise=pink"])
+    assert build_config("FetchPush-v4", assignments=["strategy=final"]).strategy is GoalStrategy.FINAL
+    assert build_config("Pendulum-v1", assignments=["noise=ou"]).noise is NoiseKind.OU
+    with pytest.raises(ExperimentError, match="unknown noise 'pink'; choose one of"):
+        build_config("Pendulum-v1", assignments=["noise=pink"])
     args = build_parser().parse_args(["train", "FetchPush-v4", "--strategy", "episode"])
     assert args.strategy is GoalStrategy.EPISODE
 

@@ -1,7 +1,7 @@
 """Imports run one way, as the data flows (envs -> rollout -> buffers -> her -> normalizer ->
-ddpg -> agent -> train -> record -> viewer -> cli): no module imports one that imports it
-back, lazy imports inside functions included (type-checking-only imports excepted), and no
-module of that chain imports one further down it."""
+ddpg -> agent -> train -> experiment -> record -> viewer, course, sweep -> cli): no module
+imports one that imports it back, lazy imports inside functions and type-checking-only imports
+included, and no module of that chain imports one further down it."""
 
 import ast
 from pathlib import Path
@@ -18,14 +18,10 @@ MODULES = {_module_name(p): p for p in PACKAGE.rglob("*.py")}
 
 
 def _imports(path: Path) -> set[str]:
-    """The her_lab modules ``path`` imports anywhere, except under ``if TYPE_CHECKING:``."""
+    """The her_lab modules ``path`` imports anywhere (``if TYPE_CHECKING:`` too: a cycle in the design)."""
     tree = ast.parse(path.read_text())
-    skipped = {id(n) for node in ast.walk(tree) if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test)
-               for child in node.body for n in ast.walk(child)}
     found: set[str] = set()
     for node in ast.walk(tree):
-        if id(node) in skipped:
-            continue
         if isinstance(node, ast.ImportFrom) and node.module and node.module.split(".")[0] == "her_lab":
             subs = {f"{node.module}.{a.name}" for a in node.names} & MODULES.keys()
             found |= subs if subs and len(subs) == len(node.names) else {node.module}
@@ -57,7 +53,7 @@ def test_argparse_stays_in_the_cli():
 # The data flow of the docstring, as stages; modules off the chain (config, networks, stats,
 # evaluate, sweep, ...) may sit anywhere as long as they make no cycle.
 STAGES = [("envs",), ("rollout",), ("buffers",), ("her",), ("normalizer",), ("ddpg",), ("agents", "goal_agent"),
-          ("train_ddpg", "train_her"), ("record",), ("viewer",), ("cli",)]
+          ("train_ddpg", "train_her"), ("experiment",), ("record",), ("viewer", "course", "sweep"), ("cli",)]
 
 
 def _stage(module: str) -> int | None:

@@ -1,5 +1,6 @@
-"""`her-lab sweep`: the (variant, seed) grid on a local Ray, resume after a kill, the summary's
-statistics, and bad input (exit 2, nothing written)."""
+"""`her-lab sweep` and the experiment layer under it: variants, the (variant, seed) grid on a
+local Ray and serially, resume after a kill, the summary's statistics, and bad input (exit 2,
+nothing written)."""
 
 import itertools
 import json
@@ -13,8 +14,11 @@ import numpy as np
 import pytest
 
 from her_lab import runs
+from her_lab.config import config_to_dict, her_preset
+from her_lab.experiment import VARIANTS, ExperimentError, plan, with_earlier_runs
+from her_lab.runs import FINAL_EVAL
 from her_lab.stats import bootstrap_ci, iqm, steps_to_reach
-from her_lab.sweep import ABOUT, FINAL_EVAL, SUMMARY, VARIANTS, SweepError, plan, with_earlier_runs
+from her_lab.sweep import SUMMARY
 from tests.helpers import wait_for
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -55,40 +59,86 @@ def test_steps_to_reach_needs_three_epochs_at_the_level():
 # --------------------------------------------------------------------------- bad input
 
 def test_steps_to_reach_counts_a_level_stored_as_float32():
-    """Runs store test success as float32: three tests of 0.9 read 0.8999999762 each."""
+    """Older runs stored test success as float32: three tests of 0.9 read 0.8999999762 each."""
     stored = float(np.float32(0.9))
     rows = [{"env_steps": 1000 * (i + 1), "test_success": s} for i, s in enumerate([0.5, stored, stored, stored])]
     assert steps_to_reach(rows, 0.9) == 4000
     below = float(np.float32(0.9 - 1 / 60))  # one test episode short in a 3-epoch mean: does not count
     assert steps_to_reach([{**r, "test_success": below} for r in rows], 0.9) is None
 
+
+def test_steps_to_reach_is_exact_on_counts():
+    """54 of 60 test episodes is 0.9 exactly, 53 is not, whatever the floats of the rates say."""
+    def rows(counts):
+        return [{"env_steps": 1000 * (i + 1), "test_success": c / 20, "test_successes": c, "test_episodes": 20}
+                for i, c in enumerate(counts)]
+
+    assert steps_to_reach(rows([10, 18, 18, 18]), 0.9) == 4000
+    assert steps_to_reach(rows([10, 18, 18, 17]), 0.9) is None
+    assert steps_to_reach(rows([10, 20, 17, 17]), 0.9) == 4000  # 54 of 60
+    assert steps_to_reach(rows([20, 20, 20]), 1.0) == 3000 and steps_to_reach(rows([20, 20, 19]), 1.0) is None
+
+
+def test_read_run_metrics_gives_older_runs_their_counts(tmp_path):
+    run = tmp_path / "run"
+    run.mkdir()
+    cfg = config_to_dict(her_preset("FetchReach-v4"))
+    (run / runs.CONFIG).write_text(json.dumps({"algo": "her", "env_id": "FetchReach-v4", "config": cfg}))
+    runs.write_metrics([{"epoch": 1, "test_success": float(np.float32(0.9))}, {"epoch": 2, "test_success": 0.35}],
+                       run / runs.METRICS)
+    rows = runs.read_run_metrics(run)
+    assert [(r["test_successes"], r["test_episodes"]) for r in rows] == [(18, 20), (7, 20)]
+    runs.write_metrics([{"epoch": 1, "test_success": 0.333}], run / runs.METRICS)  # no count of 20 episodes
+    with pytest.raises(runs.RunDirError, match="not a count of 20 episodes"):
+        runs.read_run_metrics(run)
+
+
 def test_every_variant_says_what_it_changes():
-    assert set(ABOUT) == set(VARIANTS)
-    assert all(text.strip() for text in ABOUT.values())
+    assert all(v.about.strip() and v.name == name for name, v in VARIANTS.items())
+    assert all(v.preset in ("fast", "report") for v in VARIANTS.values())
 
 
 @pytest.mark.parametrize("variant", sorted(VARIANTS))
-def test_every_variant_builds_a_valid_config(variant):
-    """A typo in a variant's arguments fails here, not 40 minutes into its run."""
+def test_every_variant_builds_a_valid_config_and_its_command_builds_the_same(variant):
+    """A typo in a variant fails here, not 40 minutes into its run; and the `her-lab train` command
+    a run records makes exactly the config the runner trained with."""
     from her_lab import cli
+    from her_lab.experiment import train_command
 
     job, = plan("FetchPickAndPlace-v4", [variant], [0], Path("unused"), cpus_per_run=2)
-    args = cli.build_parser().parse_args(["train", job.env_id, *job.train_args])
-    cfg = cli._apply_overrides(cli._her_config(args), args.set)
-    assert (cfg.workers, cfg.torch_threads) == (2, 2)
+    assert (job.config.workers, job.config.torch_threads) == (2, 2)
+    args = cli.build_parser().parse_args(train_command(job)[1:])
+    assert cli.train_config(args) == job.config
 
 
 def _pick_and_place_config(variant: str):
-    """The HERConfig that `her-lab train FetchPickAndPlace-v4` builds from a variant's flags."""
-    from her_lab import cli
+    return VARIANTS[variant].config("FetchPickAndPlace-v4")
 
-    args = cli.build_parser().parse_args(["train", "FetchPickAndPlace-v4", *VARIANTS[variant]])
-    return cli._apply_overrides(cli._her_config(args), args.set)
+
+def test_a_variant_is_its_preset_with_its_changes():
+    from her_lab.her import GoalStrategy
+
+    assert VARIANTS["default"].config("FetchPush-v4") == her_preset("FetchPush-v4")
+    report = her_preset("FetchPickAndPlace-v4", "report")
+    assert _pick_and_place_config("report+future") == report.replace(strategy=GoalStrategy.FUTURE, k=4)
+    assert _pick_and_place_config("final-k1") == her_preset("FetchPickAndPlace-v4").replace(
+        strategy=GoalStrategy.FINAL, k=1)
+
+
+def test_build_config_errors_say_what_to_do():
+    from her_lab.experiment import build_config
+
+    with pytest.raises(ExperimentError, match="unknown HER preset 'fastest'"):
+        build_config("FetchReach-v4", "fastest")
+    with pytest.raises(ExperimentError, match="HERConfig has no field batchsize"):
+        build_config("FetchReach-v4", changes={"batchsize": 64})
+    with pytest.raises(ExperimentError, match="gamma must be in"):
+        build_config("FetchReach-v4", assignments=["gamma=1.5"])
+    with pytest.raises(ExperimentError, match="expected FIELD=VALUE"):
+        build_config("Pendulum-v1", assignments=["strategy=final"])  # a HER field for a DDPG run
 
 
 def test_report_networks_are_the_report_presets():
-    from her_lab.config import her_preset
-
     cfg = _pick_and_place_config("report-networks")
     report, preset = her_preset("FetchPickAndPlace-v4", "report"), her_preset("FetchPickAndPlace-v4", "fast")
     fields = ("networks", "hidden_sizes", "critic_weight_decay")
@@ -105,13 +155,13 @@ def test_paper_networks_and_critic_weight_decay_split_report_networks():
 
 
 def test_plan_refuses_unknown_variants_repeated_seeds_and_another_envs_runs(tmp_path):
-    with pytest.raises(SweepError, match="unknown variant futur; choose from default"):
+    with pytest.raises(ExperimentError, match="unknown variant futur; choose from default"):
         plan("FetchReach-v4", ["futur"], [0], tmp_path)
-    with pytest.raises(SweepError, match="seed 1 given twice"):
+    with pytest.raises(ExperimentError, match="seed 1 given twice"):
         plan("FetchReach-v4", ["default"], [0, 1, 1], tmp_path)
     (tmp_path / "default-seed0").mkdir()
     (tmp_path / "default-seed0" / runs.CONFIG).write_text(json.dumps({"env_id": "FetchPush-v4"}))
-    with pytest.raises(SweepError, match="holds runs of FetchPush-v4"):
+    with pytest.raises(ExperimentError, match="holds runs of FetchPush-v4"):
         plan("FetchReach-v4", ["default"], [0], tmp_path)
 
 
@@ -120,6 +170,9 @@ def test_plan_refuses_unknown_variants_repeated_seeds_and_another_envs_runs(tmp_
     (["--address", "no-port-here"], "expected HOST:PORT"),
     (["--variants", "bogus"], "unknown variant bogus"),
     (["--seeds", "3", "3"], "seed 3 given twice"),
+    (["--", "--epochs", "3"], "the sweep sets these itself"),
+    (["--", "--set", "batchsize=64"], "expected FIELD=VALUE"),
+    (["--", "--bogus"], "not `her-lab train` flags"),
 ])
 def test_bad_sweep_input_is_one_line_exit_2_and_writes_nothing(tmp_path, args, message, capsys):
     from her_lab import cli
@@ -135,7 +188,8 @@ def test_bad_sweep_input_is_one_line_exit_2_and_writes_nothing(tmp_path, args, m
 def _fake_run(out: Path, name: str, epochs: int, eval_epoch: int | None, env_id: str = "FetchReach-v4") -> None:
     run_dir = out / name
     run_dir.mkdir(parents=True)
-    (run_dir / runs.CONFIG).write_text(json.dumps({"env_id": env_id, "config": {"epochs": epochs}}))
+    cfg = config_to_dict(her_preset(env_id).replace(epochs=epochs))
+    (run_dir / runs.CONFIG).write_text(json.dumps({"algo": "her", "env_id": env_id, "config": cfg}))
     if eval_epoch is not None:
         (run_dir / FINAL_EVAL).write_text(json.dumps({"epoch": eval_epoch, "episodes": 4, "success_rate": 0.5}))
 
@@ -161,7 +215,7 @@ def test_final_eval_keeps_the_goal_height_split_and_the_table_shows_it(tmp_path)
     import shutil
 
     from her_lab.evaluate import evaluate_checkpoint
-    from her_lab.sweep import do_nothing_success, evaluate_final, summarise, table
+    from her_lab.experiment import do_nothing, evaluate_final, summarise, table
 
     jobs = plan("FetchPickAndPlace-v4", ["default"], [1], tmp_path, eval_episodes=4, epochs=70)
     jobs[0].run_dir.mkdir()
@@ -179,7 +233,7 @@ def test_final_eval_keeps_the_goal_height_split_and_the_table_shows_it(tmp_path)
     assert rate == pytest.approx(cached["success_rate"])
 
     (tmp_path / "do_nothing.json").write_text(json.dumps({"episodes": 4, "seed": 0, "success_rate": 0.0}))
-    idle_rate = do_nothing_success("FetchPickAndPlace-v4", tmp_path, 4)  # a cache without the split: played again
+    idle_rate = do_nothing("FetchPickAndPlace-v4", tmp_path, 4)["success_rate"]  # a cache without the split: played again
     idle = json.loads((tmp_path / "do_nothing.json").read_text())
     assert idle["air_goals"] == n_air and idle["success_air"] == 0.0 and idle["success_rate"] == idle_rate
     summary = summarise("FetchPickAndPlace-v4", jobs, tmp_path, 4)
@@ -251,7 +305,8 @@ def test_summarise_only_rewrites_the_summary_from_the_runs_and_trains_nothing(tm
     out = tmp_path / "grid"
     run = out / "default-seed0"
     run.mkdir(parents=True)
-    (run / "config.json").write_text(json.dumps({"env_id": "FetchReach-v4", "config": {"epochs": 4}}))
+    cfg = config_to_dict(her_preset("FetchReach-v4").replace(epochs=4, workers=1))
+    (run / "config.json").write_text(json.dumps({"algo": "her", "env_id": "FetchReach-v4", "config": cfg}))
     stored = float(np.float32(0.9))
     lines = ["epoch,env_steps,wall_time,test_success"] + [
         f"{e},{1000 * e},{60 * e},{s!r}" for e, s in enumerate([0.5, stored, stored, stored], start=1)]
@@ -267,11 +322,54 @@ def test_summarise_only_rewrites_the_summary_from_the_runs_and_trains_nothing(tm
     new = json.loads((out / "summary.json").read_text())
     assert new["variants"]["default"]["steps_to_0.9"] == [4000.0]
     assert new["variants"]["default"]["minutes_to_0.9"] == [4.0]
-    assert new["variants"]["default"]["train_args"] == ["--set", "workers=2"]
+    assert new["variants"]["default"]["train_args"] == ["--set", "workers=1"]  # from its config
     assert new["commands"] == old["commands"] and new["sweep_minutes"] == 3.0
     assert (out / "summary.png").exists()
     assert "4k" in capsys.readouterr().out
-    with pytest.raises(sweep_mod.SweepError, match="not FetchPush-v4"):
+    with pytest.raises(ExperimentError, match="not FetchPush-v4"):
         sweep_mod.resummarise("FetchPush-v4", out)
-    with pytest.raises(sweep_mod.SweepError, match="run the sweep first"):
+    with pytest.raises(ExperimentError, match="run the sweep first"):
         sweep_mod.resummarise("FetchReach-v4", tmp_path)
+
+
+# --------------------------------------------------------------------------- the other backends
+TINY_CHANGES = {"cycles": 2, "episodes_per_cycle": 2, "n_batches": 5, "batch_size": 64, "test_episodes": 2}
+
+
+def test_serial_and_in_process_backends_write_the_same_runs(tmp_path):
+    """`her-lab sweep --backend serial` (child processes, no Ray) and the notebooks' in-process
+    backend train the same config into the same run directory: every metric but the clock equal."""
+    from her_lab import cli, experiment
+
+    out = tmp_path / "serial"
+    code = cli.main(["sweep", "FetchReach-v4", "--variants", "none", "--seeds", "0", "--epochs", "2", "--out", str(out),
+                     "--eval-episodes", "2", "--backend", "serial", "--no-progress", *TINY])
+    assert code == 0
+    summary = json.loads((out / SUMMARY).read_text())
+    assert summary["backend"] == "serial" and summary["variants"]["none"]["seeds"] == [0]
+    job, = plan("FetchReach-v4", ["none"], [0], out, epochs=2, overrides=TINY_CHANGES, eval_episodes=2)
+    recorded = runs.read_config(job.run_dir)["command"].split()
+    assert recorded == experiment.train_command(job)[:-1] + ["--force"]  # the command that made it, as run
+    assert experiment.finished(job)["episodes"] == 2
+
+    in_process, = plan("FetchReach-v4", ["none"], [0], tmp_path / "in-process", epochs=2, overrides=TINY_CHANGES,
+                       eval_episodes=2)
+    result, = experiment.run_jobs([in_process], backend="in-process", progress=False)
+    assert result["ok"] and result["final_success"] == experiment.finished(job)["success_rate"]
+    a, b = runs.read_run_metrics(job.run_dir), result["metrics"]
+    assert [{k: v for k, v in r.items() if k != "wall_time"} for r in a] == [
+        {k: v for k, v in r.items() if k != "wall_time"} for r in b]
+    assert b[-1]["test_episodes"] == 2
+
+
+def test_backends_refuse_what_they_cannot_run(tmp_path):
+    from her_lab import experiment
+
+    jobs = plan("FetchReach-v4", ["none"], [0], tmp_path)
+    with pytest.raises(ExperimentError, match="unknown backend 'slurm'"):
+        experiment.run_jobs(jobs, backend="slurm")
+    with pytest.raises(ExperimentError, match="only with the in-process backend"):
+        experiment.run_jobs(jobs, backend="serial", samplers={"none": print})
+    with pytest.raises(ExperimentError, match="with the ray backend"):
+        experiment.run_jobs(jobs, backend="serial", address="127.0.0.1:6379")
+    assert not any(tmp_path.iterdir())

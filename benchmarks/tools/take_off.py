@@ -22,9 +22,9 @@ from pathlib import Path
 
 import numpy as np
 
+from her_lab.experiment import variant_and_seed
 from her_lab.plots import save_figure
 from her_lab.runs import METRICS, read_metrics
-from her_lab.sweep import variant_and_seed
 
 PANELS = (("test_success", "test success (20 episodes)"), ("achieved_moved", "episodes that moved the object"),
           ("reached_share", "replayed rewards 'reached'"), ("mean_q", "mean Q"), ("q_std", "Q spread (std)"))

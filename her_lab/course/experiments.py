@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import tempfile
 import time
 from collections.abc import Callable, Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -19,26 +21,31 @@ Runs = dict[str, list[list[dict[str, Any]]]]
 
 
 def run_variants(env_id: str, configs: dict[str, HERConfig], seeds: Sequence[int],
-                 samplers: dict[str, Sampler] | None = None) -> Runs:
-    """Train every (variant, seed) with ``train_her``, one run after the other, and return
-    each run's metrics rows. ``samplers`` gives a variant its own relabelling sampler
-    (``train_her(..., sampler=)``); a variant whose sampler is still an exercise stub is
-    skipped with a note, so a notebook runs before the exercise is done."""
-    from her_lab.train_her import train_her
+                 samplers: dict[str, Sampler] | None = None, out: Path | None = None) -> Runs:
+    """Train every (variant, seed) in this process, one run after the other, through the
+    experiment layer's in-process backend, and return each run's metrics rows. Each run writes
+    an ordinary run directory under ``out``, OUT/VARIANT-seedS/ (default: a new temporary
+    folder), which `her-lab view` and the sweep's summary read. ``samplers`` gives a variant its
+    own relabelling sampler (``train_her(..., sampler=)``); a variant whose sampler is still an
+    exercise stub is skipped with a note, so a notebook runs before the exercise is done."""
+    from her_lab import experiment
 
+    out = Path(out) if out is not None else Path(tempfile.mkdtemp(prefix=f"her_lab-{env_id}-"))
     runs: Runs = {}
     for name, cfg in configs.items():
         sampler = (samplers or {}).get(name)
         for seed in seeds:
+            job = experiment.Job(env_id, name, seed, experiment.run_dir_of(out, name, seed), cfg, eval_episodes=0)
             start = time.perf_counter()
             try:
-                rows = train_her(env_id, cfg, seed=seed, progress=False, sampler=sampler).metrics
+                rows = experiment.run_jobs([job], backend="in-process", progress=False,
+                                           samplers={name: sampler} if sampler else None)[0]["metrics"]
             except NotImplementedError as stub:
                 print(f"{name}: skipped, its sampler {_name(sampler)} still raises NotImplementedError ({stub})")
                 break
             runs.setdefault(name, []).append(rows)
             curve = " ".join(f"{r['test_success']:.2f}" for r in rows)
-            print(f"{name:>18}, seed {seed}: test success by epoch {curve} ({rows[-1]['env_steps']:,} env steps, "
+            print(f"{name:>18}, seed {seed}: test success by epoch {curve} ({rows[-1]['env_steps']:,.0f} env steps, "
                   f"{time.perf_counter() - start:.0f} s)", flush=True)
     return runs
 

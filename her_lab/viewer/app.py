@@ -24,7 +24,6 @@ import numpy as np
 from her_lab.goal_clouds import GoalCloud, StoredEpisodes, cloud_table, goal_clouds
 from her_lab.her import RELABELLING_STRATEGIES, GoalStrategy
 from her_lab.record import GoalAgentLike, Recording, RecordingError, check_same_episodes, restore_state
-from her_lab.runs import file_signature
 from her_lab.viewer import compare as pair
 from her_lab.viewer.analysis import (
     AgentCallbacks,
@@ -91,7 +90,7 @@ class ReplayViewer:
         self._cam_pool: ThreadPoolExecutor | None = None
         self._cam_state: dict[str, Any] = {"pending": False, "last": 0.0, "target": (0, 0)}
         self._grid = goal_grid(recording)
-        self._source: dict[str, Any] | None = None  # the watched recording file, see watch()
+        self._watcher: Any = None  # the watched recording file's FileWatcher, see watch()
         self.reload_status = ""
         self.status = ""  # the panel's status line, see set_status()
 
@@ -142,8 +141,11 @@ class ReplayViewer:
         return self
 
     def close(self) -> None:
-        """Stop playback, the camera thread and the server."""
+        """Stop playback, the file watcher, the camera thread and the server."""
         self._stop.set()
+        if self._watcher is not None:
+            self._watcher.stop()
+            self._watcher = None
         if self._player is not None and self._player is not threading.current_thread():
             self._player.join(timeout=10)  # (a step being drawn finishes before the server goes)
             self._player = None
@@ -335,10 +337,28 @@ class ReplayViewer:
     # ------------------------------------------------------------------ a replaced recording
     def watch(self, path: str | Path, interval: float = 1.0) -> "ReplayViewer":
         """Reload the recording whenever the file at ``path`` is replaced (re-recorded after
-        more training, say); a broken or foreign file is reported and the old one kept."""
-        path = Path(path)
-        self._source = {"path": path, "signature": file_signature(path), "interval": interval, "next": 0.0}
+        more training, say); a broken or foreign file is reported and the old one kept. What
+        happened is said in the status line and the terminal (``reload_status``)."""
+        from her_lab.viewer.watch import FileWatcher
+
+        if self._watcher is not None:
+            self._watcher.stop()
+        self._watcher = FileWatcher(Path(path), self._reload_file, interval, report=self._report_reload,
+                                    errors=()).start()
         return self
+
+    def _reload_file(self, path: Path) -> str:
+        try:
+            self.reload_recording(Recording.load(path))
+            self.reload_status = f"reloaded {path.name}: {self.recording.n_episodes} episodes"
+        except (RecordingError, OSError, ValueError) as err:
+            self.reload_status = f"kept the previous recording: {err}"
+        return self.reload_status
+
+    def _report_reload(self, text: str) -> None:
+        print(f"her_lab viewer: {text}", flush=True)
+        if self.server is not None:
+            self.set_status(text)
 
     def reload_recording(self, recording: Recording, agent: GoalAgentLike | None = None) -> None:
         """Show ``recording`` instead of the current one (same env id); every client follows.
@@ -374,23 +394,6 @@ class ReplayViewer:
         self._require_started()
         self.status = text
         self._gui["status"].content = text
-
-    def _check_source(self) -> None:
-        """Called from the playback thread: reload the watched file once it has changed."""
-        src = self._source
-        if src is None or time.monotonic() < src["next"]:
-            return
-        src["next"] = time.monotonic() + src["interval"]
-        signature = file_signature(src["path"])
-        if signature is None or signature == src["signature"]:
-            return  # unchanged, or gone for a moment while it is being replaced
-        src["signature"] = signature
-        try:
-            self.reload_recording(Recording.load(src["path"]))
-            self.reload_status = f"reloaded {src['path'].name}: {self.recording.n_episodes} episodes"
-        except (RecordingError, OSError, ValueError) as err:
-            self.reload_status = f"kept the previous recording: {err}"
-        print(f"her_lab viewer: {self.reload_status}", flush=True)
 
     # ------------------------------------------------------------------ per-step drawing
     def _update_markers(self) -> None:
@@ -502,7 +505,6 @@ class ReplayViewer:
         while not self._stop.wait(self.recording.dt / self.speed):
             if self.server is None:
                 continue
-            self._check_source()
             if not self.playing:
                 continue
             nxt = self.step + 1

@@ -11,18 +11,23 @@ updates (`python -m benchmarks.follow_overhead` measures it).
 
 from __future__ import annotations
 
-import threading
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import Any, Protocol
 
 from her_lab import runs
 from her_lab.agents import load_goal_agent
 from her_lab.goal_agent import GoalAgent
 from her_lab.record import Recording, record_episodes
+from her_lab.viewer.watch import FileWatcher
 
-if TYPE_CHECKING:
-    from her_lab.viewer.app import ReplayViewer
+
+class ReplayPanel(Protocol):
+    """What the follower needs of a viewer (``ReplayViewer`` has it): new episodes, a status line."""
+
+    def reload_recording(self, recording: Recording, agent: Any = None) -> None: ...
+
+    def set_status(self, text: str) -> None: ...
 
 
 @dataclass
@@ -65,17 +70,16 @@ def replay_epoch(run_dir: Path, episodes: int = 3, seed: int = 0) -> EpochReplay
 
 
 class RunFollower:
-    """Poll ``run_dir``'s checkpoint every ``interval`` seconds; on a new one, show its
-    EpochReplay in ``viewer`` (every open browser switches to it)."""
+    """Watch ``run_dir``'s checkpoint (``FileWatcher``, every ``interval`` seconds); on a new one,
+    show its EpochReplay in ``viewer`` (every open browser switches to it)."""
 
-    def __init__(self, viewer: "ReplayViewer", run_dir: Path, episodes: int = 3, seed: int = 0,
+    def __init__(self, viewer: ReplayPanel, run_dir: Path, episodes: int = 3, seed: int = 0,
                  interval: float = 2.0):
-        self.viewer, self.run_dir, self.episodes, self.seed, self.interval = viewer, Path(run_dir), episodes, seed, interval
+        self.viewer, self.run_dir, self.episodes, self.seed = viewer, Path(run_dir), episodes, seed
         self.epoch: int | None = None  # the epoch on screen
         self.replays = 0  # how many epochs have been shown
-        self._signature = runs.file_signature(self.run_dir / runs.CHECKPOINT)
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
+        self.watcher = FileWatcher(self.run_dir / runs.CHECKPOINT, self._replay, interval, report=viewer.set_status,
+                                   errors=(runs.CheckpointError, OSError), retry=True)
 
     def show(self, replay: EpochReplay) -> None:
         """Put ``replay`` on screen: its episodes, its agent (Q landscape, what-if) and the status line."""
@@ -84,33 +88,19 @@ class RunFollower:
         self.epoch, self.replays = replay.epoch, self.replays + 1
 
     def poll(self) -> bool:
-        """Show the run's checkpoint if it changed since the last poll; True if it did."""
-        signature = runs.file_signature(self.run_dir / runs.CHECKPOINT)
-        if signature is None or signature == self._signature:
-            return False
-        self._signature = signature
-        try:
-            replay = replay_epoch(self.run_dir, self.episodes, self.seed)
-        except (runs.CheckpointError, OSError) as err:  # e.g. replaced while being read: the next poll retries
-            self._signature = None
-            self.viewer.set_status(f"could not read the run's checkpoint ({err}); retrying")
-            return False
-        self.show(replay)
-        return True
+        """Show the run's checkpoint if it changed since the last poll; True if it did. A checkpoint
+        that cannot be read (replaced while being read, say) is said in the status line, and retried."""
+        return self.watcher.poll()
 
     def start(self) -> "RunFollower":
-        self._thread = threading.Thread(target=self._loop, name="her_lab-follow", daemon=True)
-        self._thread.start()
+        self.watcher.start()
         return self
 
     def stop(self) -> None:
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=30)
+        self.watcher.stop()
 
-    def _loop(self) -> None:
-        while not self._stop.wait(self.interval):
-            self.poll()
+    def _replay(self, checkpoint: Path) -> None:
+        self.show(replay_epoch(self.run_dir, self.episodes, self.seed))
 
 
 __all__ = ["EpochReplay", "RunFollower", "check_run_dir", "replay_epoch"]

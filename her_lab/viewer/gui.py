@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 import numpy as np
 import viser
@@ -13,11 +13,67 @@ SPEEDS = {"0.25x": 0.25, "0.5x": 0.5, "1x": 1.0, "2x": 2.0, "4x": 4.0}
 VIEWS = {"Task": "task", "Whole robot": "robot"}
 LABELS_OFF = "off"  # the Labels dropdown entry for no labels
 
-if TYPE_CHECKING:
-    from her_lab.viewer.app import ReplayViewer
+class PanelHost(Protocol):
+    """What the panel reads and calls on its viewer (``viewer.app.ReplayViewer`` is one): the
+    server and scene it draws into, the state its controls start from, and the actions they
+    trigger. Declared here, so the panel needs nothing else of the viewer and imports none of it."""
+
+    # where the controls go
+    server: Any
+    scene: Any
+    # the state the controls show (and, for speed, loop and marker_seed, set)
+    recording: Any
+    recording_b: Any
+    status: str
+    episode: int
+    episode_labels: list[str]
+    step: int
+    playing: bool
+    speed: float
+    loop: bool
+    strategies: set[str]
+    k: int
+    show_labels: bool
+    label_strategy: str
+    marker_seed: int
+    syncing_gui: bool  # True while the viewer writes to the controls itself: their callbacks ignore it
+    buffer_on: bool
+    buffer_points: int
+    q_landscape_on: bool
+    callbacks: Any
+    camera_size: int
+    camera_status: str
+
+    @property
+    def camera_available(self) -> bool: ...
+
+    @property
+    def buffer_episodes(self) -> Any: ...
+
+    # what the controls do
+    def plot(self, e: int) -> Any: ...
+
+    def set_episode(self, episode: int) -> None: ...
+
+    def set_step(self, step: int) -> None: ...
+
+    def play(self) -> None: ...
+
+    def pause(self) -> None: ...
+
+    def set_view(self, view: str, client: Any = None) -> None: ...
+
+    def configure_hindsight(self, strategies: set[str] | None = None, k: int | None = None,
+                            labels: bool | None = None, label_strategy: str | None = None) -> None: ...
+
+    def show_buffer_goals(self, on: bool, strategies: set[str] | None = None, max_points: int | None = None) -> None: ...
+
+    def show_q_landscape(self, on: bool) -> None: ...
+
+    def run_what_if(self, goal: np.ndarray) -> Any: ...
 
 
-def build(v: "ReplayViewer") -> dict[str, Any]:
+def build(v: PanelHost) -> dict[str, Any]:
     """Add all tabs to ``v.server``'s GUI; returns the handles by name."""
     gui, h = v.server.gui, {}
     tabs = gui.add_tab_group()
@@ -35,7 +91,7 @@ def build(v: "ReplayViewer") -> dict[str, Any]:
     return h
 
 
-def _replay_controls(v: "ReplayViewer", h: dict[str, Any]) -> None:
+def _replay_controls(v: PanelHost, h: dict[str, Any]) -> None:
     gui, rec, pair = v.server.gui, v.recording, v.recording_b is not None
     h["status"] = gui.add_markdown(v.status)
     if pair:  # a comparison: which agent is which, and how each did
@@ -84,11 +140,11 @@ def _replay_controls(v: "ReplayViewer", h: dict[str, Any]) -> None:
         v.set_view(VIEWS[h["view"].value], client=event.client)
 
 
-def _redraw(v: "ReplayViewer") -> None:
+def _redraw(v: PanelHost) -> None:
     v.set_step(v.step)
 
 
-def _hindsight_controls(v: "ReplayViewer", h: dict[str, Any]) -> None:
+def _hindsight_controls(v: PanelHost, h: dict[str, Any]) -> None:
     gui = v.server.gui
     with gui.add_folder("Hindsight goals of transition t"):
         gui.add_markdown("Goals each strategy would relabel (s_t, a_t, s_t+1) with; green: r(ag_t+1, g') = 0, "
@@ -120,7 +176,7 @@ def _hindsight_controls(v: "ReplayViewer", h: dict[str, Any]) -> None:
         _redraw(v)
 
 
-def _buffer_controls(v: "ReplayViewer", h: dict[str, Any]) -> None:
+def _buffer_controls(v: PanelHost, h: dict[str, Any]) -> None:
     gui = v.server.gui
     with gui.add_folder("Buffer goals", expand_by_default=False):
         gui.add_markdown("The hindsight goals each strategy gives every stored transition, coloured by "
@@ -142,7 +198,7 @@ def _buffer_controls(v: "ReplayViewer", h: dict[str, Any]) -> None:
         h[key].on_update(_changed)
 
 
-def _q_controls(v: "ReplayViewer", h: dict[str, Any]) -> None:
+def _q_controls(v: PanelHost, h: dict[str, Any]) -> None:
     gui, enabled = v.server.gui, v.callbacks.q_landscape is not None
     with gui.add_folder("Q landscape"):
         h["q_on"] = gui.add_checkbox("Show Q(s, mu(s,g), g)", initial_value=False, disabled=not enabled,
@@ -156,7 +212,7 @@ def _q_controls(v: "ReplayViewer", h: dict[str, Any]) -> None:
             v.show_q_landscape(bool(h["q_on"].value))
 
 
-def _what_if_controls(v: "ReplayViewer", h: dict[str, Any]) -> None:
+def _what_if_controls(v: PanelHost, h: dict[str, Any]) -> None:
     gui, enabled = v.server.gui, v.callbacks.what_if is not None
     with gui.add_folder("What-if goal"):
         h["what_if_on"] = gui.add_checkbox("Drag a new goal", initial_value=False, disabled=not enabled)
