@@ -28,10 +28,14 @@ from her_lab.plots import save_figure
 
 def plan(env_id: str, variants: list[str], seeds: list[int], epochs: int, out: Path, extra: list[str],
          eval_episodes: int) -> list[experiment.Job]:
-    """The grid under OUT/ENV_ID/, each run in its preset's layout; ``extra``: `--set` text."""
-    overrides = dict(experiment.parse_assignments(experiment.build_config(env_id), extra[1::2])) if extra else {}
-    if extra and any(flag != "--set" for flag in extra[::2]):
-        raise SystemExit(f"-- {' '.join(extra)}: give extra config fields as --set FIELD=VALUE")
+    """The grid under OUT/ENV_ID/, each run in its preset's layout; ``extra``: `her-lab train`
+    flags for every run, as `her-lab sweep ... --` takes them."""
+    from her_lab.cli import UsageError, grid_overrides
+
+    try:
+        overrides = grid_overrides(env_id, extra) if extra else {}
+    except UsageError as err:
+        raise SystemExit(f"benchmarks.ablation: {err}") from None
     return experiment.plan(env_id, variants, seeds, out / env_id, epochs, overrides, cpus_per_run=None,
                            eval_episodes=eval_episodes)
 

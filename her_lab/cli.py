@@ -456,9 +456,10 @@ def _view_two(args: argparse.Namespace) -> int:
     return 0
 
 
-def _sweep_overrides(env_id: str, extra: list[str]) -> dict:
-    """The config changes that train flags after `her-lab sweep ... --` ask of every run: the
-    HER flags (--strategy, --k, --cycles, --workers, --no-normalize, ...) and --set."""
+def grid_overrides(env_id: str, extra: list[str]) -> dict:
+    """The config changes that train flags after `her-lab sweep ... --` ask of every run of a grid:
+    the HER flags (--strategy, --k, --cycles, --workers, --no-normalize, ...) and --set.
+    UsageError for flags the grid sets itself (--seed, --epochs, ...) or that train does not take."""
     from her_lab.envs import check_env_id, is_goal_env_id
     from her_lab.experiment import ExperimentError, build_config, parse_assignments
 
@@ -494,7 +495,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         print(table(resummarise(args.env_id, args.out, args.eval_episodes)))
         return 0
     command = "her-lab " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv[1:2] == ["sweep"] else ""
-    overrides = _sweep_overrides(args.env_id, args.extra) if args.extra else {}
+    overrides = grid_overrides(args.env_id, args.extra) if args.extra else {}
     summary = sweep(args.env_id, args.variants, args.seeds, args.out, args.epochs, overrides, args.address,
                     args.cpus_per_run, args.eval_episodes, progress=not args.no_progress, command=command,
                     backend=args.backend)
