@@ -68,8 +68,7 @@ def resummarise(env_id: str, out: Path, eval_episodes: int = 100) -> dict[str, A
     if before.get("env_id") != env_id:
         raise experiment.ExperimentError(f"{out} holds a sweep of {before.get('env_id')}, not {env_id}")
     found = [experiment.job_of_run_dir(config.parent, eval_episodes) for config in sorted(out.glob("*/" + runs.CONFIG))]
-    jobs = experiment.with_earlier_runs([j for j in found if j and j.env_id == env_id and j.variant in experiment.VARIANTS],
-                                        out)
+    jobs = experiment.in_table_order([j for j in found if j and j.env_id == env_id and j.variant in experiment.VARIANTS])
     summary = {**{k: before[k] for k in ("command",) if k in before},
                **experiment.summarise(env_id, jobs, out, eval_episodes, before.get("backend", "ray"))}
     summary.update({k: before[k] for k in ("commands", "failed", "sweep_minutes") if k in before})

@@ -360,6 +360,9 @@ def test_serial_and_in_process_backends_write_the_same_runs(tmp_path):
     assert [{k: v for k, v in r.items() if k != "wall_time"} for r in a] == [
         {k: v for k, v in r.items() if k != "wall_time"} for r in b]
     assert b[-1]["test_episodes"] == 2
+    scored = (in_process.run_dir / FINAL_EVAL).stat().st_mtime_ns
+    again, = experiment.run_jobs([in_process], backend="in-process", progress=False)  # finished: nothing redone
+    assert again["skipped"] and again["metrics"] == b and (in_process.run_dir / FINAL_EVAL).stat().st_mtime_ns == scored
 
 
 def test_backends_refuse_what_they_cannot_run(tmp_path):

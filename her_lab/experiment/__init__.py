@@ -32,10 +32,10 @@ from her_lab.experiment.jobs import (
                                      train_command,
                                      variant_and_seed,
 )
-from her_lab.experiment.summary import LEVEL, plot_summary, summarise, table, with_earlier_runs
-from her_lab.experiment.variants import VARIANTS, ExperimentError, Variant, build_config, parse_assignments, variant
+from her_lab.experiment.summary import LEVEL, in_table_order, plot_summary, summarise, table, with_earlier_runs
+from her_lab.experiment.variants import VARIANTS, ExperimentError, Variant, build_config, parse_assignments
 
 __all__ = ["BACKENDS", "LEVEL", "VARIANTS", "ExperimentError", "Job", "Variant", "build_config", "do_nothing",
-           "evaluate_final", "finished", "job_of_run_dir", "parse_assignments", "plan", "plot_summary", "run_dir_of",
+           "evaluate_final", "finished", "in_table_order", "job_of_run_dir", "parse_assignments", "plan", "plot_summary", "run_dir_of",
            "run_job", "run_job_in_process", "run_jobs", "summarise", "table", "train_args", "train_command",
-           "variant", "variant_and_seed", "with_earlier_runs"]
+           "variant_and_seed", "with_earlier_runs"]

@@ -166,14 +166,17 @@ def run_job_in_process(job: Job, sampler: Any = None, progress: bool = False) ->
     reported, so a learner sees the traceback. The result also holds the run's metrics rows."""
     from her_lab.train_her import train_her
 
-    if finished(job) is None:
-        resume = runs.prepare_run_dir(job.run_dir, resume=(job.run_dir / runs.CHECKPOINT).exists(), force=True)
-        command = " ".join(train_command(job))
-        if sampler is not None:  # (no command makes a learner's sampler: say so)
-            command += f"  # in-process, with the sampler {getattr(sampler, '__name__', type(sampler).__name__)}"
-        cfg = job.config if not resume else replace_fields(
-            config_from_dict("her", runs.read_config(job.run_dir)["config"]), {"epochs": job.epochs})
-        train_her(job.env_id, cfg, job.seed, job.run_dir, resume, progress, command=command, sampler=sampler)
+    done = finished(job)
+    if done is not None:  # (trained and scored before: nothing to do again)
+        return {"name": job.name, "ok": True, "final_success": done.get("success_rate"), "skipped": True,
+                "metrics": runs.read_metrics(job.run_dir / runs.METRICS)}
+    resume = runs.prepare_run_dir(job.run_dir, resume=(job.run_dir / runs.CHECKPOINT).exists(), force=True)
+    command = " ".join(train_command(job))
+    if sampler is not None:  # (no command makes a learner's sampler: say so)
+        command += f"  # in-process, with the sampler {getattr(sampler, '__name__', type(sampler).__name__)}"
+    cfg = job.config if not resume else replace_fields(
+        config_from_dict("her", runs.read_config(job.run_dir)["config"]), {"epochs": job.epochs})
+    train_her(job.env_id, cfg, job.seed, job.run_dir, resume, progress, command=command, sampler=sampler)
     result = _scored(job)
     result["metrics"] = runs.read_metrics(job.run_dir / runs.METRICS)
     return result

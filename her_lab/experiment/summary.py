@@ -33,9 +33,13 @@ def with_earlier_runs(jobs: Sequence[Job], out: Path) -> list[Job]:
             continue
         if job.env_id == first.env_id and finished(job) is not None:
             earlier.append(job)
+    return in_table_order([*jobs, *earlier])
+
+
+def in_table_order(jobs: Sequence[Job]) -> list[Job]:
+    """``jobs`` with their variants in ``VARIANTS``' order (others last), seeds sorted."""
     order = list(VARIANTS)
-    return sorted([*jobs, *earlier], key=lambda j: (order.index(j.variant) if j.variant in order else len(order),
-                                                   j.seed))
+    return sorted(jobs, key=lambda j: (order.index(j.variant) if j.variant in order else len(order), j.seed))
 
 
 def summarise(env_id: str, jobs: Sequence[Job], out: Path, eval_episodes: int, backend: str = "ray"
@@ -153,4 +157,4 @@ def table(summary: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-__all__ = ["LEVEL", "SMOOTH", "machines", "plot_summary", "summarise", "table", "with_earlier_runs"]
+__all__ = ["LEVEL", "SMOOTH", "in_table_order", "machines", "plot_summary", "summarise", "table", "with_earlier_runs"]

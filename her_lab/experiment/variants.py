@@ -101,13 +101,6 @@ VARIANTS: dict[str, Variant] = _rows(
 )
 
 
-def variant(name: str) -> Variant:
-    """The row of ``VARIANTS`` called ``name``; ExperimentError naming the choices otherwise."""
-    if name not in VARIANTS:
-        raise ExperimentError(f"unknown variant {name}; choose from {', '.join(VARIANTS)}")
-    return VARIANTS[name]
-
-
 # --------------------------------------------------------------------------- configs
 def build_config(env_id: str, preset: str | None = None, changes: Mapping[str, Any] | None = None,
                  assignments: Sequence[str] = (), algo: str | None = None) -> HERConfig | DDPGConfig:
@@ -188,4 +181,4 @@ def changed_fields(cfg: Any, base: Any) -> dict[str, Any]:
 
 
 __all__ = ["VARIANTS", "ExperimentError", "Variant", "build_config", "changed_fields", "field_text",
-           "parse_assignments", "replace_fields", "variant"]
+           "parse_assignments", "replace_fields"]

@@ -31,7 +31,6 @@ class FileWatcher:
                  retry: bool = False):
         self.path, self.on_change, self.interval, self.report = Path(path), on_change, interval, report
         self.errors, self.retry = errors, retry
-        self.changes = 0  # how many versions were taken in
         self._signature = file_signature(self.path)
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -49,7 +48,6 @@ class FileWatcher:
                 self._signature = None
             self.report(f"could not read {self.path.name} ({err}){'; retrying' if self.retry else ''}")
             return False
-        self.changes += 1
         if said:
             self.report(said)
         return True
