@@ -98,6 +98,11 @@ VARIANTS: dict[str, Variant] = _rows(
     Variant("batch-512-updates-80", "the preset, 80 updates of batch 512 per cycle for 40 of 2048",
             {"batch_size": 512, "n_batches": 80}),
     Variant("networks-2x256", "the preset, with 2x256 networks for 3x256", {"hidden_sizes": (256, 256)}),
+    # faster value propagation for the same compute: the targets follow the critic more often
+    Variant("targets-every-8", "the preset, targets updated after every 8th update (5 per cycle, not 1)",
+            {"target_update_every": 8}),
+    Variant("targets-every-2", "the preset, targets updated after every 2nd update (20 per cycle, not 1)",
+            {"target_update_every": 2}),
 )
 
 
