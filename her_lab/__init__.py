@@ -13,6 +13,19 @@ The public surface, by step of the pseudocode (report Figures 1.1 and 1.2):
                  viewer is ``her_lab.viewer.ReplayViewer`` (imported on demand: it probes the GL
                  backend), ``ReplayViewer.compare`` for two agents side by side, and the goals
                  each strategy gives a whole buffer are ``her_lab.goal_clouds``
+
+One vocabulary for an episode of T steps, in the buffers, relabelling, recordings, goal clouds
+and the viewer (gymnasium's dict keys ``observation``/``achieved_goal``/``desired_goal`` appear
+only where an env's observation is read):
+
+* ``obs`` s_0..s_T, ``ag`` the achieved goals ag_0..ag_T, ``g`` the desired goal (per step or per
+  episode), ``act`` a_0..a_{T-1} (the policy's; MuJoCo's actuator state is ``mj_act``),
+  ``reward`` r_t = r(ag_{t+1}, g), ``success`` per step, ``q_value`` Q(s_t || g, a_t);
+* a transition's ``next_obs`` and ``next_ag``, and ``goal``: the goal it is trained or acted
+  with, g or a hindsight goal g';
+* ``success_at_end``: a recorded episode's success at its last step; ``final_success`` (the
+  sweeps' summaries): the final agent's success rate on the test goals; ``test_success``: the
+  rate of the tests after an epoch (``test_successes`` of ``test_episodes``).
 """
 
 import os as _os

@@ -10,6 +10,8 @@ from typing import Any
 
 import numpy as np
 
+from her_lab.task_metrics import goal_travel
+
 
 class ReplayBuffer:
     """Ring buffer of (s, a, r, s', terminated) with uniform minibatches.
@@ -63,65 +65,20 @@ class ReplayBuffer:
         self.size, self.ptr = n, int(state["ptr"])
 
 
-MOVED_METRES = 0.05
-"""An episode "moved" its achieved goal if it got this far from where it started: the
-Fetch success radius, so that its hindsight goals teach more than staying put."""
-
-
-def goal_travel(ag: np.ndarray) -> np.ndarray:
-    """How far each episode's achieved goal got from its start: max_t |ag_t - ag_0|, shape (E,)
-    for ``ag`` of shape (E, T+1, goal_dim)."""
-    return np.linalg.norm(ag - ag[:, :1], axis=-1).max(axis=1)
-
-
-LIFTED_METRES = 0.05
-"""A goal is "in the air" if it is this far above the height at which the object rests on the
-table: reaching it needs a grip and a lift (the Fetch success radius, as ``MOVED_METRES``)."""
-
-
-def in_the_air(goals: np.ndarray, rest_height: float | None) -> np.ndarray:
-    """Which goals (..., goal_dim, z third) are ``LIFTED_METRES`` or more above ``rest_height``,
-    the object's height at rest on the table (``envs.object_rest_height``); none if it is None."""
-    if rest_height is None:
-        return np.zeros(np.shape(goals)[:-1], dtype=bool)
-    return np.asarray(goals)[..., 2] >= rest_height + LIFTED_METRES
-
-
-def success_by_goal_height(goals: np.ndarray, success: np.ndarray, rest_height: float) -> dict[str, Any]:
-    """Success on the goals in the air (``in_the_air``: a grip and a lift are needed) and on the
-    others, apart, from each episode's desired goal (E, goal_dim) and final success (E,): an
-    agent that only pushes can score at most the share of the others."""
-    if rest_height is None:
-        raise ValueError("success by goal height needs the object's rest height (envs.object_rest_height); "
-                         "this task has no object")
-    air = in_the_air(np.asarray(goals), rest_height)
-    success = np.asarray(success, dtype=float)
-    return {
-        "air_goals": int(air.sum()),
-        "success_air": float(success[air].mean()) if air.any() else None,
-        "success_table": float(success[~air].mean()) if (~air).any() else None,
-    }
-
-
 class EpisodeBuffer:
     """Whole episodes of a goal env, ring-buffered; capacity counted in transitions.
 
     Per episode: ``obs`` (T+1, obs_dim) and ``ag`` (T+1, goal_dim) hold s_0..s_T and the
     achieved goals ag_0..ag_T; ``g`` (T, goal_dim) and ``act`` (T, act_dim) hold the
-    desired goal and action of each of the T transitions; ``travel`` (derived from ``ag``)
-    how far the achieved goal got from its start. ``rest_height`` is the height (z, the goal's
-    third coordinate) of the object at rest on the table (``envs.object_rest_height``); None for
-    a task without an object, where nothing is "in the air".
+    desired goal and action of each of the T transitions; ``travel`` (derived from ``ag``,
+    ``task_metrics.goal_travel``) how far the achieved goal got from its start, kept per episode
+    for the replay that favours episodes that moved the object (``her.sample_her_batch``).
     """
 
     KEYS = ("obs", "ag", "g", "act")
 
-    def __init__(self, obs_dim: int, goal_dim: int, act_dim: int, horizon: int, capacity_transitions: int,
-                 rest_height: float | None = None):
-        if rest_height is not None and goal_dim < 3:
-            raise ValueError(f"a rest height needs goals with a height (x, y, z); these have {goal_dim} coordinates")
+    def __init__(self, obs_dim: int, goal_dim: int, act_dim: int, horizon: int, capacity_transitions: int):
         self.horizon = horizon
-        self.rest_height = rest_height
         self.max_episodes = max(1, capacity_transitions // horizon)
         n, T = self.max_episodes, horizon
         self.obs = np.zeros((n, T + 1, obs_dim), dtype=np.float32)
@@ -136,14 +93,6 @@ class EpisodeBuffer:
     def __len__(self) -> int:
         """Stored transitions."""
         return self.n_episodes * self.horizon
-
-    def moved(self) -> np.ndarray:
-        """Slots of the stored episodes whose achieved goal moved ``MOVED_METRES`` or more."""
-        return np.flatnonzero(self.travel[:self.n_episodes] >= MOVED_METRES)
-
-    def in_the_air(self, goals: np.ndarray) -> np.ndarray:
-        """``in_the_air`` with this buffer's ``rest_height``."""
-        return in_the_air(goals, self.rest_height)
 
     def store(self, episodes: dict[str, np.ndarray]) -> np.ndarray:
         """Add a batch of E episodes (arrays with a leading axis E); returns their slots."""

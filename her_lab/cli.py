@@ -291,7 +291,7 @@ def cmd_record(args: argparse.Namespace) -> int:
     else:
         rec, _ = _recording_and_agent(args.policy, args.episodes, args.seed, env_id=args.env_id)
     out = rec.save(args.out)
-    print(f"recorded {rec.n_episodes} episodes of {rec.env_id} (success {rec.final_success.mean():.2f}) to {out}")
+    print(f"recorded {rec.n_episodes} episodes of {rec.env_id} (success {rec.success_at_end.mean():.2f}) to {out}")
     return 0
 
 

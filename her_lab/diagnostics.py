@@ -12,8 +12,8 @@ from typing import Any
 
 import numpy as np
 
-from her_lab.buffers import MOVED_METRES, goal_travel, success_by_goal_height
 from her_lab.record import Recording
+from her_lab.task_metrics import MOVED_METRES, goal_travel, success_by_goal_height
 
 SATURATED = 0.99
 """An action component with |a| >= this is at the end of the actor's tanh range."""
@@ -33,16 +33,16 @@ def goal_spread(recording: Recording) -> float:
 def policy_report(recording: Recording, rest_height: float | None = None) -> dict[str, Any]:
     """Saturation, goal spread, episodes that moved the object, and success, of one recording;
     with the object's ``rest_height`` (``envs.object_rest_height``) also success by goal height."""
-    travel = goal_travel(recording.achieved_goal)
+    travel = goal_travel(recording.ag)
     report = {
         "episodes": int(recording.n_episodes),
-        "saturated_share": saturated_share(recording.actions),
+        "saturated_share": saturated_share(recording.act),
         "goal_spread_m": goal_spread(recording),
         "object_moved": int((travel >= MOVED_METRES).sum()),
-        "success_rate": float(np.mean(recording.final_success)),
+        "success_rate": float(np.mean(recording.success_at_end)),
     }
     if rest_height is not None:
-        report.update(success_by_goal_height(recording.desired_goal[:, 0], recording.final_success, rest_height))
+        report.update(success_by_goal_height(recording.g[:, 0], recording.success_at_end, rest_height))
     return report
 
 

@@ -10,9 +10,9 @@ import numpy as np
 
 from her_lab import runs
 from her_lab.agents import load_ddpg_agent, load_goal_agent
-from her_lab.buffers import success_by_goal_height
 from her_lab.ddpg import DDPG
 from her_lab.envs import air_goal_rest_height, make_env, make_vector_env
+from her_lab.task_metrics import success_by_goal_height
 
 
 def evaluate_ddpg(agent: DDPG, env: gym.Env, episodes: int, seed: int) -> dict[str, float]:
@@ -30,7 +30,7 @@ def evaluate_ddpg(agent: DDPG, env: gym.Env, episodes: int, seed: int) -> dict[s
 
 
 BY_GOAL_HEIGHT = ("air_goals", "success_air", "success_table")
-"""What ``goal_scores`` adds on a task with goals in the air (``buffers.success_by_goal_height``)."""
+"""What ``goal_scores`` adds on a task with goals in the air (``task_metrics.success_by_goal_height``)."""
 
 
 def evaluate_checkpoint(checkpoint: Path | dict[str, Any], episodes: int = 10, seed: int = 0,
@@ -92,7 +92,7 @@ def goal_scores(env_id: str, eps: dict[str, np.ndarray]) -> dict[str, Any]:
     scores: dict[str, Any] = episode_scores(eps)
     rest_height = air_goal_rest_height(env_id)
     if rest_height is not None:
-        scores.update(success_by_goal_height(eps["g"][:, 0], eps["success"], rest_height))
+        scores.update(success_by_goal_height(eps["g"][:, 0], eps["success_at_end"], rest_height))
     return scores
 
 

@@ -33,27 +33,27 @@ MAX_TRANSITIONS = 20_000
 
 @dataclass
 class StoredEpisodes:
-    """The goals of E stored episodes of T steps: ``achieved_goals`` ag_0..ag_T, shape
-    (E, T+1, goal_dim); ``desired_goals`` g, shape (E, goal_dim) (fixed per episode)."""
+    """The goals of E stored episodes of T steps: ``ag`` ag_0..ag_T, shape (E, T+1, goal_dim);
+    ``g`` the desired goal, shape (E, goal_dim) (fixed per episode)."""
 
     env_id: str
-    achieved_goals: np.ndarray
-    desired_goals: np.ndarray
+    ag: np.ndarray
+    g: np.ndarray
     source: str
 
     @property
     def n_episodes(self) -> int:
-        return int(self.achieved_goals.shape[0])
+        return int(self.ag.shape[0])
 
     @property
     def horizon(self) -> int:
         """T, transitions per episode."""
-        return int(self.achieved_goals.shape[1] - 1)
+        return int(self.ag.shape[1] - 1)
 
     @classmethod
     def from_recording(cls, recording: Recording, source: str = "") -> "StoredEpisodes":
         """The episodes of a recording, as a replay buffer would hold them."""
-        return cls(recording.env_id, recording.achieved_goal, recording.desired_goal[:, 0],
+        return cls(recording.env_id, recording.ag, recording.g[:, 0],
                    source or f"recording of {recording.n_episodes} episodes ({recording.source})")
 
 
@@ -87,14 +87,14 @@ def _run_env_id(run_dir: Path) -> str:
 class GoalCloud:
     """The hindsight goals one strategy gives the sampled transitions, k per transition.
 
-    Shapes (N = transitions x k): ``goals`` g' (N, goal_dim); ``rewards`` r(ag_{t+1}, g')
+    Shapes (N = transitions x k): ``goals`` g' (N, goal_dim); ``reward`` r(ag_{t+1}, g')
     (N,), 0 reached, -1 not; ``episode`` and ``t`` the relabelled transition (N,);
     ``goal_episode`` and ``goal_step`` where g' comes from, ag[goal_episode, goal_step] (N,).
     """
 
     strategy: str
     goals: np.ndarray
-    rewards: np.ndarray
+    reward: np.ndarray
     episode: np.ndarray
     t: np.ndarray
     goal_episode: np.ndarray
@@ -106,7 +106,7 @@ class GoalCloud:
     @property
     def reached_share(self) -> float:
         """The share of the goals whose recomputed reward is 0: the learning signal."""
-        return float(np.mean(self.rewards == 0)) if len(self) else float("nan")
+        return float(np.mean(self.reward == 0)) if len(self) else float("nan")
 
     @property
     def distinct(self) -> int:
@@ -129,16 +129,16 @@ class GoalCloud:
         if len(self) <= n:
             return self
         keep = np.sort(rng.choice(len(self), size=n, replace=False))
-        return GoalCloud(self.strategy, *(a[keep] for a in (self.goals, self.rewards, self.episode, self.t,
+        return GoalCloud(self.strategy, *(a[keep] for a in (self.goals, self.reward, self.episode, self.t,
                                                              self.goal_episode, self.goal_step)))
 
 
-def goal_cloud(achieved_goals: np.ndarray, strategy: GoalStrategy | str, k: int, reward_fn: RewardFn,
+def goal_cloud(ag: np.ndarray, strategy: GoalStrategy | str, k: int, reward_fn: RewardFn,
                rng: np.random.Generator, max_transitions: int | None = MAX_TRANSITIONS) -> GoalCloud:
     """The k goals ``strategy`` relabels each stored transition with, and their rewards.
 
     Args:
-        achieved_goals: ag_0..ag_T of E episodes, shape (E, T+1, goal_dim).
+        ag: ag_0..ag_T of E episodes, shape (E, T+1, goal_dim).
         k: hindsight goals per transition (>= 1).
         max_transitions: every transition (e, t) when E*T is at most this (or None),
             else this many drawn uniformly without replacement.
@@ -146,24 +146,24 @@ def goal_cloud(achieved_goals: np.ndarray, strategy: GoalStrategy | str, k: int,
     strategy = GoalStrategy.parse(strategy)
     if k < 1:
         raise ValueError(f"k must be >= 1 to draw hindsight goals, got {k}")
-    n_episodes, horizon = achieved_goals.shape[0], achieved_goals.shape[1] - 1
+    n_episodes, horizon = ag.shape[0], ag.shape[1] - 1
     flat = np.arange(n_episodes * horizon)
     if max_transitions is not None and len(flat) > max_transitions:
         flat = np.sort(rng.choice(len(flat), size=max_transitions, replace=False))
     episode, t = np.repeat(flat // horizon, k), np.repeat(flat % horizon, k)
     # Figure 1.2 line 10, G = S(current episode): the sampler training uses, k draws per transition.
     goal_episode, goal_step = hindsight_goal_indices(strategy, episode, t, horizon, n_episodes, rng)
-    goals = achieved_goals[goal_episode, goal_step]
+    goals = ag[goal_episode, goal_step]
     # Line 12, r' = r(s_t, a_t, g'), read off the NEXT achieved goal ag_{t+1}: what a_t produced.
-    rewards = np.asarray(reward_fn(achieved_goals[episode, t + 1], goals, None), dtype=np.float32) + 0.0  # no -0
-    return GoalCloud(strategy.value, goals, rewards, episode, t, goal_episode, goal_step)
+    reward = np.asarray(reward_fn(ag[episode, t + 1], goals, None), dtype=np.float32) + 0.0  # no -0
+    return GoalCloud(strategy.value, goals, reward, episode, t, goal_episode, goal_step)
 
 
 def goal_clouds(episodes: StoredEpisodes, k: int, reward_fn: RewardFn, rng: np.random.Generator,
                 strategies: Sequence[str] = RELABELLING_STRATEGIES,
                 max_transitions: int | None = MAX_TRANSITIONS) -> dict[str, GoalCloud]:
     """``goal_cloud`` of each strategy over the same stored episodes, by strategy name."""
-    return {GoalStrategy.parse(s).value: goal_cloud(episodes.achieved_goals, s, k, reward_fn, rng, max_transitions)
+    return {GoalStrategy.parse(s).value: goal_cloud(episodes.ag, s, k, reward_fn, rng, max_transitions)
             for s in strategies}
 
 

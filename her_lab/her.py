@@ -28,6 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from her_lab.buffers import EpisodeBuffer
+from her_lab.task_metrics import MOVED_METRES
 
 RewardFn = Callable[[np.ndarray, np.ndarray, object], np.ndarray]
 """env.unwrapped.compute_reward(achieved_goal, desired_goal, info), batched over axis 0."""
@@ -130,9 +131,9 @@ def sample_her_batch(
 
     ``episodes`` restricts sampling to those buffer slots (the normaliser uses the batch
     of episodes just collected). ``moved_share`` > 0 draws that share of the batch from the
-    episodes whose achieved goal moved (``EpisodeBuffer.moved``; uniform while there are
-    none): a simple prioritised replay, since only those teach how actions move the
-    object. All of it is batched numpy: no per-transition loop.
+    episodes whose achieved goal moved ``MOVED_METRES`` or more (``EpisodeBuffer.travel``;
+    uniform while there are none): a simple prioritised replay, since only those teach how
+    actions move the object. All of it is batched numpy: no per-transition loop.
     """
     if buffer.n_episodes == 0:
         raise RuntimeError("the episode buffer is empty: store at least one episode before sampling")
@@ -141,7 +142,7 @@ def sample_her_batch(
     pool = np.arange(buffer.n_episodes) if episodes is None else np.asarray(episodes)
     ep = pool[rng.integers(0, len(pool), size=batch_size)]
     if moved_share > 0 and episodes is None:
-        moved = buffer.moved()
+        moved = np.flatnonzero(buffer.travel[:buffer.n_episodes] >= MOVED_METRES)
         if len(moved):
             from_moved = rng.random(batch_size) < moved_share
             ep[from_moved] = moved[rng.integers(0, len(moved), size=int(from_moved.sum()))]
@@ -167,7 +168,7 @@ def sample_her_batch(
 
 
 def candidate_goals(
-    achieved_goals: np.ndarray,
+    ag: np.ndarray,
     t: int,
     strategy: GoalStrategy | str,
     k: int,
@@ -177,19 +178,19 @@ def candidate_goals(
     """The k hindsight goals G = S(episode) for one transition t, as the debugger draws them.
 
     Args:
-        achieved_goals: ag_0..ag_T of one episode, shape (T+1, goal_dim).
+        ag: ag_0..ag_T of one episode, shape (T+1, goal_dim).
         other_episodes: achieved goals of other stored episodes, shape (E, T+1, goal_dim),
             only needed for ``random``.
     Returns: goals (k, goal_dim) and their source steps (k,).
     """
-    T = achieved_goals.shape[0] - 1
+    T = ag.shape[0] - 1
     if not 0 <= t < T:
         raise ValueError(f"transition index t={t} out of range [0, {T - 1}]")
     strategy = GoalStrategy.parse(strategy)
     if strategy == GoalStrategy.NONE or k == 0:
-        return np.zeros((0, achieved_goals.shape[1]), dtype=achieved_goals.dtype), np.zeros(0, dtype=np.int64)
-    pool = achieved_goals[None] if other_episodes is None else other_episodes
+        return np.zeros((0, ag.shape[1]), dtype=ag.dtype), np.zeros(0, dtype=np.int64)
+    pool = ag[None] if other_episodes is None else other_episodes
     src_ep, src_step = hindsight_goal_indices(strategy, np.zeros(k, dtype=np.int64), np.full(k, t), T, len(pool), rng)
     if strategy == GoalStrategy.RANDOM:
         return pool[src_ep, src_step], src_step
-    return achieved_goals[src_step], src_step
+    return ag[src_step], src_step

@@ -104,11 +104,11 @@ DESIRED_COLOR = "tab:blue"
 """The desired goals g (the viewer's goal sphere is blue too)."""
 
 
-def plot_goal_clouds(clouds: dict[str, GoalCloud], desired_goals: np.ndarray, path: Path | None = None, *,
+def plot_goal_clouds(clouds: dict[str, GoalCloud], g: np.ndarray, path: Path | None = None, *,
                      table: tuple[float, float, float, float] | None = None, max_points: int = 4000,
                      seed: int = 0, title: str = "", dpi: int = 100) -> Figure:
     """Top-down (x, y) view of each strategy's hindsight goals over a buffer, one panel per
-    strategy, the desired goals (E, 3) in every panel beside them.
+    strategy, the desired goals ``g`` (E, 3) in every panel beside them.
 
     ``clouds``: her_lab.goal_clouds.goal_clouds(...); each panel draws at most
     ``max_points`` of its goals (sampled) and names its share of reward 0. ``table``: the
@@ -117,7 +117,7 @@ def plot_goal_clouds(clouds: dict[str, GoalCloud], desired_goals: np.ndarray, pa
     from matplotlib.patches import Rectangle
 
     rng = np.random.default_rng(seed)
-    desired = np.asarray(desired_goals)
+    desired = np.asarray(g)
     fig = Figure(figsize=(3.0 * len(clouds) + 0.4, 3.6), dpi=dpi)
     axes = fig.subplots(1, len(clouds), sharex=True, sharey=True, squeeze=False)[0]
     for ax, (name, cloud) in zip(axes, clouds.items()):

@@ -26,10 +26,14 @@ from her_lab.rollout import uniform_random_policy, zero_policy
 from her_lab.runs import atomic_file
 
 FORMAT = "her_lab.recording"
-FORMAT_VERSION = 2
-# Version 1 named the MuJoCo actuator activation ``act`` (now ``mj_act``); it still loads.
-_READABLE_VERSIONS = (1, 2)
-_RENAMED_IN_V2 = {"act": "mj_act"}
+FORMAT_VERSION = 3
+# Older recordings still load: version 1 named the MuJoCo actuator activation ``act`` (now
+# ``mj_act``); versions 1 and 2 spelled the episode's arrays as gymnasium does (``achieved_goal``,
+# ``desired_goal``), with plural ``actions``, ``rewards`` and ``q_values``.
+_READABLE_VERSIONS = (1, 2, 3)
+_EPISODE_NAMES_BEFORE_V3 = {"achieved_goal": "ag", "desired_goal": "g", "actions": "act", "rewards": "reward",
+                            "q_values": "q_value"}
+_RENAMED = {1: {"act": "mj_act", **_EPISODE_NAMES_BEFORE_V3}, 2: _EPISODE_NAMES_BEFORE_V3, 3: {}}
 
 Policy = Callable[[np.ndarray, np.ndarray], np.ndarray]
 """(obs (B, obs_dim), goal (B, goal_dim)) -> actions (B, act_dim)."""
@@ -51,8 +55,8 @@ class GoalAgentLike(Protocol):
 
 # Arrays saved in the .npz, with the number of leading (episode, step) axes.
 _STATE_ARRAYS = ("qpos", "qvel", "mj_act", "mocap_pos", "mocap_quat", "time", "sim_state",
-                 "obs", "achieved_goal", "desired_goal", "grip_pos")
-_STEP_ARRAYS = ("actions", "rewards", "success", "q_values")
+                 "obs", "ag", "g", "grip_pos")
+_STEP_ARRAYS = ("act", "reward", "success", "q_value")
 
 
 @dataclass
@@ -63,10 +67,10 @@ class Recording:
     (E, T+1, na) (MuJoCo's actuator activation ``data.act``; not the policy's actions), ``mocap_pos`` (E, T+1, nmocap, 3), ``mocap_quat`` (E, T+1, nmocap, 4),
     ``time`` (E, T+1), ``sim_state`` (E, T+1, nstate): the full mjSTATE_INTEGRATION
     vector (it adds the solver warm start and ctrl, needed to continue exactly),
-    ``obs`` (E, T+1, obs_dim), ``achieved_goal`` / ``desired_goal`` (E, T+1, goal_dim),
-    ``grip_pos`` (E, T+1, 3).
-    Transitions (T per episode): ``actions`` (E, T, act_dim), ``rewards`` (E, T),
-    ``success`` (E, T) (info["is_success"] after each step), ``q_values`` (E, T):
+    ``obs`` (E, T+1, obs_dim), ``ag`` / ``g`` (E, T+1, goal_dim) the achieved and the
+    desired goal, ``grip_pos`` (E, T+1, 3).
+    Transitions (T per episode): ``act`` (E, T, act_dim), ``reward`` (E, T),
+    ``success`` (E, T) (info["is_success"] after each step), ``q_value`` (E, T):
     the critic's Q(s_t || g, a_t), NaN when the policy has no critic.
     """
 
@@ -81,13 +85,13 @@ class Recording:
     time: np.ndarray
     sim_state: np.ndarray
     obs: np.ndarray
-    achieved_goal: np.ndarray
-    desired_goal: np.ndarray
+    ag: np.ndarray
+    g: np.ndarray
     grip_pos: np.ndarray
-    actions: np.ndarray
-    rewards: np.ndarray
+    act: np.ndarray
+    reward: np.ndarray
     success: np.ndarray
-    q_values: np.ndarray
+    q_value: np.ndarray
     distance_threshold: float = 0.05
     dt: float = 0.04
     has_object: bool = True
@@ -101,20 +105,20 @@ class Recording:
     @property
     def horizon(self) -> int:
         """T, the number of transitions per episode."""
-        return int(self.actions.shape[1])
+        return int(self.act.shape[1])
 
     @property
-    def final_success(self) -> np.ndarray:
+    def success_at_end(self) -> np.ndarray:
         """info["is_success"] at the last step, shape (E,)."""
         return self.success[:, -1]
 
     def distance_to_goal(self, episode: int) -> np.ndarray:
         """|ag_t - g_t| of one episode, shape (T+1,)."""
-        return np.linalg.norm(self.achieved_goal[episode] - self.desired_goal[episode], axis=-1)
+        return np.linalg.norm(self.ag[episode] - self.g[episode], axis=-1)
 
     def object_pos(self, episode: int) -> np.ndarray | None:
         """Object positions (T+1, 3) of one episode, None on FetchReach (no object)."""
-        return self.achieved_goal[episode] if self.has_object else None
+        return self.ag[episode] if self.has_object else None
 
     def check(self) -> None:
         """Raise RecordingError when the arrays do not fit together."""
@@ -173,7 +177,7 @@ class Recording:
         try:
             with npz:
                 meta = _read_meta(npz, path)
-                renamed = _RENAMED_IN_V2 if meta["format_version"] == 1 else {}
+                renamed = _RENAMED[meta["format_version"]]
                 arrays = {renamed.get(key, key): npz[key] for key in npz.files
                           if renamed.get(key, key) in _STATE_ARRAYS + _STEP_ARRAYS}
         except RecordingError:
@@ -259,7 +263,7 @@ def _snapshot(env: gym.Env) -> dict[str, np.ndarray]:
     return {"qpos": data.qpos.copy(), "qvel": data.qvel.copy(), "mj_act": data.act.copy(),
             "mocap_pos": data.mocap_pos.copy(), "mocap_quat": data.mocap_quat.copy(),
             "time": np.float64(data.time), "sim_state": state, "obs": obs["observation"].copy(),
-            "achieved_goal": obs["achieved_goal"].copy(), "desired_goal": obs["desired_goal"].copy(),
+            "ag": obs["achieved_goal"].copy(), "g": obs["desired_goal"].copy(),
             "grip_pos": u._utils.get_site_xpos(model, data, "robot0:grip").copy()}
 
 
@@ -275,7 +279,7 @@ def _record_one(env: gym.Env, src: PolicySource, seed: int) -> dict[str, np.ndar
         o, r, terminated, truncated, info = env.step(a[0])
         done = terminated or truncated
         states.append(_snapshot(env))
-        steps.append({"actions": a[0], "rewards": np.float32(r), "q_values": np.float32(q),
+        steps.append({"act": a[0], "reward": np.float32(r), "q_value": np.float32(q),
                       "success": np.float32(info.get("is_success", 0.0))})
     out = {k: np.stack([s[k] for s in states]) for k in states[0]}
     out.update({k: np.stack([s[k] for s in steps]) for k in steps[0]})
@@ -348,7 +352,7 @@ def check_same_episodes(a: Recording, b: Recording, atol: float = 1e-6) -> None:
                              f"{b.horizon}: record both with the same number of episodes (record_pair)")
     for e in range(a.n_episodes):
         same_start = np.allclose(a.qpos[e, 0], b.qpos[e, 0], atol=atol)
-        if not (same_start and np.allclose(a.desired_goal[e], b.desired_goal[e], atol=atol)):
+        if not (same_start and np.allclose(a.g[e], b.g[e], atol=atol)):
             what = "start state" if not same_start else "desired goal"
             raise RecordingError(f"episode {e} of A and B has a different {what} (A seed {a.seed}, B seed {b.seed}): "
                                  "record both with the same seed (record_pair does)")
@@ -386,7 +390,7 @@ def restore_state(env: gym.Env, recording: Recording, episode: int, step: int) -
     else:
         _set_named_state(data, recording, e, step)
     if hasattr(u, "goal"):
-        u.goal = recording.desired_goal[e, step].copy()
+        u.goal = recording.g[e, step].copy()
     mujoco.mj_forward(model, data)
     if hasattr(u, "_render_callback"):
         u._render_callback()  # moves the target site (rendering only) and calls mj_forward

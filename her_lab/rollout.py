@@ -39,7 +39,7 @@ def collect_goal_episodes(
 
     Returns arrays with a leading axis N: ``obs`` (N, T+1, obs_dim), ``ag`` (N, T+1,
     goal_dim), ``g`` (N, T, goal_dim), ``act`` (N, T, act_dim), ``reward`` (N, T) and
-    ``success`` (N,), read from info["is_success"] at the last step.
+    ``success_at_end`` (N,), read from info["is_success"] at the last step.
     """
     o, _ = vec_env.reset(seed=seed)
     obs, ag, g, act, rewards = [o["observation"]], [o["achieved_goal"]], [], [], []
@@ -57,7 +57,7 @@ def collect_goal_episodes(
     return {
         "obs": np.stack(obs, 1), "ag": np.stack(ag, 1), "g": np.stack(g, 1),
         "act": np.stack(act, 1).astype(np.float32), "reward": np.stack(rewards, 1).astype(np.float32),
-        "success": success,
+        "success_at_end": success,
     }
 
 
@@ -86,7 +86,7 @@ def evaluate_goal_policy(
 def episode_scores(eps: dict[str, np.ndarray]) -> dict[str, float]:
     """Success rate (and the count of successful episodes), and the mean and std of the returns of
     ``collect_goal_episodes``' episodes."""
-    success = eps["success"].astype(np.float64)  # (0.15, not float32's 0.15000000596)
+    success = eps["success_at_end"].astype(np.float64)  # (0.15, not float32's 0.15000000596)
     returns = eps["reward"].sum(axis=1, dtype=np.float64)
     return {"success_rate": float(success.mean()), "mean_return": float(returns.mean()),
             "std_return": float(returns.std()), "episodes": int(len(success)), "successes": int(success.sum())}

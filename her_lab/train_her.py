@@ -26,13 +26,14 @@ from tqdm import tqdm
 
 from her_lab import runs
 from her_lab.agents import goal_agent_for
-from her_lab.buffers import MOVED_METRES, EpisodeBuffer
+from her_lab.buffers import EpisodeBuffer
 from her_lab.config import CYCLE_SEED_STRIDE, ROUND_SEED_STRIDE, HERConfig, config_from_dict, config_to_dict
 from her_lab.envs import make_env, make_vector_env, object_rest_height
 from her_lab.goal_agent import GoalAgent, one_torch_thread
 from her_lab.her import HERBatch, RewardFn, sample_her_batch
 from her_lab.plots import plot_run_curve
 from her_lab.rollout import collect_goal_episodes, concat_episodes, evaluate_goal_policy
+from her_lab.task_metrics import MOVED_METRES, in_the_air
 
 TEST_SEED_OFFSET = 10_000_000
 
@@ -81,7 +82,7 @@ def train_her(
     T = dims["horizon"]
     with closing(make_env(env_id)) as probe:
         rest_height = object_rest_height(probe)  # where the block rests: what "in the air" is measured from
-    buffer = EpisodeBuffer(dims["obs_dim"], dims["goal_dim"], dims["act_dim"], T, cfg.buffer_size, rest_height)
+    buffer = EpisodeBuffer(dims["obs_dim"], dims["goal_dim"], dims["act_dim"], T, cfg.buffer_size)
     metrics: list[dict[str, Any]] = []
     start_epoch, env_steps, wall_offset = 0, 0, 0.0
 
@@ -112,7 +113,8 @@ def train_her(
             bar.set_description(f"HER {env_id} epoch {epoch + 1}/{cfg.epochs}")
             for cycle in range(cfg.cycles):
                 episode_seed = seed * 1_000_003 + (epoch * cfg.cycles + cycle) * CYCLE_SEED_STRIDE
-                result = run_cycle(agent, cfg, train_envs, buffer, reward_fn, rng, T, episode_seed, sampler)
+                result = run_cycle(agent, cfg, train_envs, buffer, reward_fn, rng, T, episode_seed, sampler,
+                                   rest_height)
                 _check_finite(result.losses[-1], f"the update of epoch {epoch + 1}, cycle {cycle + 1}")
                 losses += result.losses
                 train_success += result.success
@@ -172,7 +174,7 @@ class CycleResult:
     """What one cycle did: each update's losses (with ``reached_share``, the share of its
     minibatch whose reward says "goal reached", and ``air_reached_share``, the share that
     says so for a goal in the air), and per new episode its success, whether its achieved
-    goal moved ``MOVED_METRES`` or more and whether it was ever in the air (``buffers.in_the_air``;
+    goal moved ``MOVED_METRES`` or more and whether it was ever in the air (``task_metrics.in_the_air``;
     an episode that starts with the block grasped counts, its first steps are in the air)."""
 
     losses: list[dict[str, float]]
@@ -182,10 +184,12 @@ class CycleResult:
 
 
 def run_cycle(agent: GoalAgent, cfg: HERConfig, envs: gym.vector.VectorEnv, buffer: EpisodeBuffer, reward_fn: RewardFn,
-              rng: np.random.Generator, horizon: int, episode_seed: int, sampler: Sampler | None = None) -> CycleResult:
+              rng: np.random.Generator, horizon: int, episode_seed: int, sampler: Sampler | None = None,
+              rest_height: float | None = None) -> CycleResult:
     """One cycle of Figure 1.2: episodes with pi_b, store, normalise, n_batches updates, targets.
 
-    ``sampler(buffer, batch_size, rng)`` draws each update's minibatch (default: her_lab's)."""
+    ``sampler(buffer, batch_size, rng)`` draws each update's minibatch (default: her_lab's);
+    ``rest_height`` (``envs.object_rest_height``) is what the diagnostics measure "in the air" from."""
     # Sample goals and initial states; run pi_b for T steps in every worker.
     def behaviour(o: np.ndarray, g: np.ndarray) -> np.ndarray:
         return agent.act(o, g, explore=True, rng=rng)
@@ -207,21 +211,22 @@ def run_cycle(agent: GoalAgent, cfg: HERConfig, envs: gym.vector.VectorEnv, buff
                                      moved_share=cfg.moved_share)
         else:
             batch = sampler(buffer, cfg.batch_size, rng)
-        losses.append({**agent.learn(batch, terminal_step), **replay_shares(batch, buffer)})
+        losses.append({**agent.learn(batch, terminal_step), **replay_shares(batch, rest_height)})
         if cfg.target_update_every and step % cfg.target_update_every == 0:
             agent.update_targets()  # polyak-averaged targets after every n-th step
     if not cfg.target_update_every:
         agent.update_targets()  # polyak-averaged targets, once per cycle (Figure 1.2)
     moved = buffer.travel[slots] >= MOVED_METRES
-    lifted = buffer.in_the_air(buffer.ag[slots]).any(axis=1)
-    return CycleResult(losses, episodes["success"].tolist(), moved.tolist(), lifted.tolist())
+    lifted = in_the_air(buffer.ag[slots], rest_height).any(axis=1)
+    return CycleResult(losses, episodes["success_at_end"].tolist(), moved.tolist(), lifted.tolist())
 
 
-def replay_shares(batch: HERBatch, buffer: EpisodeBuffer) -> dict[str, float]:
+def replay_shares(batch: HERBatch, rest_height: float | None) -> dict[str, float]:
     """What a minibatch's relabelled rewards say: the share that say "reached" (r = 0) and the
-    share that say so for a goal in the air, the only samples that reward a lift."""
+    share that say so for a goal in the air (``rest_height``: None, no object), the only
+    samples that reward a lift."""
     reached = np.asarray(batch.reward).reshape(-1) == 0
-    air = buffer.in_the_air(np.asarray(batch.goal).reshape(len(reached), -1))
+    air = in_the_air(np.asarray(batch.goal).reshape(len(reached), -1), rest_height)
     return {"reached_share": float(np.mean(reached)), "air_reached_share": float(np.mean(reached & air))}
 
 

@@ -72,21 +72,3 @@ def test_episode_buffer_rejects_wrong_horizon():
     buf = EpisodeBuffer(2, 3, 1, horizon=5, capacity_transitions=50)
     with pytest.raises(ValueError, match="steps"):
         buf.store(_episodes(1, T=4))
-
-
-def test_episode_buffer_says_which_goals_are_in_the_air():
-    """Goals LIFTED_METRES or more above the rest height are "in the air"; with no object, none is."""
-    from her_lab.buffers import LIFTED_METRES
-    buf = EpisodeBuffer(2, 3, 1, horizon=4, capacity_transitions=40, rest_height=0.42)
-    episodes = _episodes(2)
-    episodes["ag"][:] = [1.0, 0.8, 0.42]  # a block resting on the table...
-    episodes["ag"][0, :, 2] = 0.40  # ...one knocked below it (off the table's edge)...
-    episodes["ag"][1, 2:, 2] = 0.42 + 2 * LIFTED_METRES  # ...and one lifted from step 2 on
-    buf.store(episodes)
-    assert buf.in_the_air(buf.ag[:2]).any(axis=1).tolist() == [False, True]
-    edge = np.array([[1.0, 0.8, 0.42 + LIFTED_METRES * 0.9], [1.0, 0.8, 0.42 + LIFTED_METRES * 1.1]])
-    assert buf.in_the_air(edge).tolist() == [False, True]
-    no_object = EpisodeBuffer(2, 3, 1, horizon=4, capacity_transitions=40)
-    assert no_object.in_the_air(np.full((3, 3), 9.0)).tolist() == [False, False, False]
-    with pytest.raises(ValueError, match="height"):
-        EpisodeBuffer(2, 2, 1, horizon=4, capacity_transitions=40, rest_height=0.42)  # 2-D goals

@@ -253,7 +253,7 @@ def test_view_two_checkpoints_records_both_on_the_same_episodes(tmp_path, monkey
     assert v.labels == ("run1/checkpoint.pt", "run2/checkpoint.pt")
     a, b = v.recording, v.recording_b
     assert a.seed == b.seed == 3 and a.n_episodes == 1 and a.source.endswith("run1/checkpoint.pt")
-    np.testing.assert_array_equal(a.desired_goal, b.desired_goal)
-    np.testing.assert_allclose(a.q_values, b.q_values, atol=1e-5)
-    assert not np.isnan(a.q_values).any()
+    np.testing.assert_array_equal(a.g, b.g)
+    np.testing.assert_allclose(a.q_value, b.q_value, atol=1e-5)
+    assert not np.isnan(a.q_value).any()
     assert "A = run1/checkpoint.pt, B = run2/checkpoint.pt" in capsys.readouterr().out

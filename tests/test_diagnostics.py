@@ -44,15 +44,15 @@ def test_a_goal_seeking_policy_is_neither():
 def test_success_by_goal_height_splits_the_air_goals_from_the_table_ones():
     """Success counted on the goals 5 cm or more above the block's rest height and on the
     others apart, each from its own episodes."""
-    from her_lab.buffers import in_the_air, success_by_goal_height
     from her_lab.envs import make_env, object_rest_height
+    from her_lab.task_metrics import in_the_air, success_by_goal_height
 
     still = _Scripted(lambda o, g: np.zeros((len(o), 4), dtype=np.float32))
     rec = record_episodes(still, "FetchPickAndPlace-v4", episodes=12, seed=0)
     env = make_env("FetchPickAndPlace-v4")
     rest = object_rest_height(env)
     env.close()
-    goals = rec.desired_goal[:, 0]
+    goals = rec.g[:, 0]
     air = in_the_air(goals, rest)
     assert 0 < air.sum() < 12  # this seed's goals are on both sides
 

@@ -45,13 +45,13 @@ def test_each_new_checkpoint_is_replayed_on_the_same_goals(tmp_path) -> None:
         assert follower.poll() and follower.epoch == 2 and follower.replays == 2
         assert "epoch **2**" in viewer.status and "200 env steps" in viewer.status
         # the same start states and goals, another agent's actions
-        np.testing.assert_array_equal(viewer.recording.desired_goal, first.recording.desired_goal)
+        np.testing.assert_array_equal(viewer.recording.g, first.recording.g)
         np.testing.assert_array_equal(viewer.recording.obs[:, 0], first.recording.obs[:, 0])
-        assert not np.array_equal(viewer.recording.actions, first.recording.actions)
+        assert not np.array_equal(viewer.recording.act, first.recording.act)
         # the Q landscape now asks the new agent
-        q = viewer.callbacks.q_landscape(viewer.recording.obs[0, 0], viewer.recording.desired_goal[:1, 0])
+        q = viewer.callbacks.q_landscape(viewer.recording.obs[0, 0], viewer.recording.g[:1, 0])
         expected = replay_epoch(tmp_path, episodes=2, seed=3).agent.q_value(
-            viewer.recording.obs[0, :1], viewer.recording.desired_goal[:1, 0])
+            viewer.recording.obs[0, :1], viewer.recording.g[:1, 0])
         np.testing.assert_allclose(q, expected, rtol=1e-5)
 
 

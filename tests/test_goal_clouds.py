@@ -9,13 +9,13 @@ import numpy as np
 import pytest
 
 from her_lab import runs
-from her_lab.buffers import MOVED_METRES, goal_travel
 from her_lab.cli import _buffer_file
 from her_lab.config import her_preset
 from her_lab.envs import make_env, reward_function
 from her_lab.goal_clouds import StoredEpisodes, cloud_rows, goal_cloud, goal_clouds, load_stored_episodes
 from her_lab.plots import plot_goal_clouds
 from her_lab.record import Recording, RecordingError, record_episodes
+from her_lab.task_metrics import MOVED_METRES, goal_travel
 from her_lab.train_her import train_her
 
 PUSH_AGENT = Path(__file__).resolve().parents[1] / "assets" / "checkpoints" / "FetchPush-v4.pt"
@@ -38,7 +38,7 @@ def reward_fn():
 
 
 def test_final_goals_are_one_per_episode_its_last_achieved_goal(pushed: Recording, reward_fn) -> None:
-    ag = pushed.achieved_goal
+    ag = pushed.ag
     cloud = goal_cloud(ag, "final", 4, reward_fn, np.random.default_rng(0))
     assert len(cloud) == pushed.n_episodes * pushed.horizon * 4
     np.testing.assert_array_equal(cloud.goals, ag[cloud.episode, -1])  # g' = ag_T of the same episode
@@ -46,7 +46,7 @@ def test_final_goals_are_one_per_episode_its_last_achieved_goal(pushed: Recordin
 
 
 def test_future_goals_come_from_later_steps_of_the_same_episode(pushed: Recording, reward_fn) -> None:
-    ag, T = pushed.achieved_goal, pushed.horizon
+    ag, T = pushed.ag, pushed.horizon
     cloud = goal_cloud(ag, "future", 4, reward_fn, np.random.default_rng(0))
     assert (cloud.goal_episode == cloud.episode).all()
     assert (cloud.goal_step > cloud.t).all() and (cloud.goal_step <= T).all()
@@ -55,7 +55,7 @@ def test_future_goals_come_from_later_steps_of_the_same_episode(pushed: Recordin
 
 
 def test_random_goals_come_from_other_episodes(pushed: Recording, reward_fn) -> None:
-    ag = pushed.achieved_goal
+    ag = pushed.ag
     cloud = goal_cloud(ag, "random", 4, reward_fn, np.random.default_rng(0))
     np.testing.assert_array_equal(cloud.goals, ag[cloud.goal_episode, cloud.goal_step])
     other = cloud.goal_episode != cloud.episode
@@ -64,15 +64,15 @@ def test_random_goals_come_from_other_episodes(pushed: Recording, reward_fn) -> 
 
 
 def test_rewards_are_recomputed_from_the_next_achieved_goal(pushed: Recording, reward_fn) -> None:
-    ag = pushed.achieved_goal
+    ag = pushed.ag
     for strategy in ("final", "future", "random"):
         cloud = goal_cloud(ag, strategy, 2, reward_fn, np.random.default_rng(1))
-        np.testing.assert_array_equal(cloud.rewards, reward_fn(ag[cloud.episode, cloud.t + 1], cloud.goals, None))
-        assert set(np.unique(cloud.rewards).tolist()) <= {-1.0, 0.0}
+        np.testing.assert_array_equal(cloud.reward, reward_fn(ag[cloud.episode, cloud.t + 1], cloud.goals, None))
+        assert set(np.unique(cloud.reward).tolist()) <= {-1.0, 0.0}
 
 
 def test_future_carries_signal_and_random_does_not(pushed: Recording, reward_fn) -> None:
-    assert (goal_travel(pushed.achieved_goal) > MOVED_METRES).any()  # the object moves in this recording
+    assert (goal_travel(pushed.ag) > MOVED_METRES).any()  # the object moves in this recording
     clouds = goal_clouds(StoredEpisodes.from_recording(pushed), 4, reward_fn, np.random.default_rng(0))
     future, random = clouds["future"].reached_share, clouds["random"].reached_share
     assert future > random + 0.3, (future, random)
@@ -100,8 +100,8 @@ def test_stored_episodes_of_a_resume_state_are_its_replay_buffer(tmp_path) -> No
     stored = load_stored_episodes(state_path)
     buffer = runs.load_resume_state(state_path)["buffer"]
     assert stored.env_id == "FetchReach-v4" and stored.n_episodes == 2 and stored.horizon == 50
-    np.testing.assert_array_equal(stored.achieved_goals, buffer["ag"])
-    np.testing.assert_array_equal(stored.desired_goals, buffer["g"][:, 0])
+    np.testing.assert_array_equal(stored.ag, buffer["ag"])
+    np.testing.assert_array_equal(stored.g, buffer["g"][:, 0])
     with pytest.raises(runs.CheckpointError, match="is a her_lab checkpoint .*not a resume state"):
         load_stored_episodes(tmp_path / runs.CHECKPOINT)
     # `her-lab view RUN_DIR/checkpoint.pt --buffer` reads the resume state its checkpoint names
@@ -132,10 +132,10 @@ def test_a_foreign_pickle_is_not_a_resume_state(tmp_path) -> None:
 def test_recordings_load_as_stored_episodes_and_the_picture_has_a_panel_per_strategy(
         pushed: Recording, reward_fn, tmp_path) -> None:
     stored = load_stored_episodes(pushed.save(tmp_path / "pushed.npz"))
-    np.testing.assert_array_equal(stored.achieved_goals, pushed.achieved_goal)
-    np.testing.assert_array_equal(stored.desired_goals, pushed.desired_goal[:, 0])
+    np.testing.assert_array_equal(stored.ag, pushed.ag)
+    np.testing.assert_array_equal(stored.g, pushed.g[:, 0])
     clouds = goal_clouds(stored, 4, reward_fn, np.random.default_rng(0))
-    fig = plot_goal_clouds(clouds, stored.desired_goals, tmp_path / "clouds.png", max_points=100)
+    fig = plot_goal_clouds(clouds, stored.g, tmp_path / "clouds.png", max_points=100)
     assert [ax.get_title().split(":")[0] for ax in fig.axes] == ["final", "future", "episode", "random"]
     assert all(len(ax.collections[0].get_offsets()) == min(100, len(clouds[ax.get_title().split(":")[0]]))
                for ax in fig.axes)

@@ -4,9 +4,10 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from her_lab.buffers import EpisodeBuffer, goal_travel
+from her_lab.buffers import EpisodeBuffer
 from her_lab.envs import reward_function
 from her_lab.her import GoalStrategy, candidate_goals, hindsight_goal_indices, relabel_probability, sample_her_batch
+from her_lab.task_metrics import MOVED_METRES, goal_travel
 
 T = 50
 
@@ -147,7 +148,7 @@ def test_test_success_is_the_plain_fraction_not_a_widened_float32(monkeypatch):
         success = np.zeros(vec_env.num_envs, dtype=np.float32)
         success[:3] = 1.0
         reward = -np.ones((vec_env.num_envs, horizon), dtype=np.float32)
-        return {"success": success, "reward": reward}
+        return {"success_at_end": success, "reward": reward}
 
     monkeypatch.setattr(rollout, "collect_goal_episodes", episodes)
     result = rollout.evaluate_goal_policy(SimpleNamespace(num_envs=20), None, 50, 20, seed=0)
@@ -162,7 +163,7 @@ def test_moved_share_draws_from_the_episodes_whose_goal_moved(rng):
     buffer.ag[7, 40:] = [0.1, 0.0, 0.0]
     buffer.ag[11, 20:] = [0.0, 0.0, 0.04]  # 4 cm: not moved
     buffer.travel[:] = goal_travel(buffer.ag)
-    assert buffer.moved().tolist() == [3, 7]
+    assert np.flatnonzero(buffer.travel[:buffer.n_episodes] >= MOVED_METRES).tolist() == [3, 7]
     reward_fn = lambda ag, g, info: -(np.linalg.norm(ag - g, axis=-1) > 0.05).astype(np.float32)  # noqa: E731
     only_moved = sample_her_batch(buffer, 512, "future", 4, reward_fn, np.random.default_rng(0), moved_share=1.0)
     assert set(only_moved.episode.tolist()) == {3, 7}

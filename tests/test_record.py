@@ -38,8 +38,8 @@ def test_recording_shapes(rec: Recording) -> None:
     T = rec.horizon
     assert (rec.n_episodes, T) == (2, 50)
     assert rec.qpos.shape[:2] == rec.sim_state.shape[:2] == rec.obs.shape[:2] == (2, T + 1)
-    assert rec.actions.shape == (2, T, 4) and rec.rewards.shape == rec.success.shape == (2, T)
-    assert np.isnan(rec.q_values).all(), "the random policy has no critic"
+    assert rec.act.shape == (2, T, 4) and rec.reward.shape == rec.success.shape == (2, T)
+    assert np.isnan(rec.q_value).all(), "the random policy has no critic"
     assert rec.has_object and rec.source == "random" and rec.seed == 0
     np.testing.assert_allclose(rec.grip_pos, rec.obs[..., :3])
 
@@ -50,14 +50,14 @@ def test_restore_recomputes_the_stored_observations(rec: Recording, env, step: i
         restore_state(env, rec, e, step)
         obs = env.unwrapped._get_obs()
         assert np.allclose(obs["observation"], rec.obs[e, step], atol=1e-8)
-        assert np.allclose(obs["achieved_goal"], rec.achieved_goal[e, step], atol=1e-8)
-        assert np.allclose(obs["desired_goal"], rec.desired_goal[e, step], atol=1e-8)
+        assert np.allclose(obs["achieved_goal"], rec.ag[e, step], atol=1e-8)
+        assert np.allclose(obs["desired_goal"], rec.g[e, step], atol=1e-8)
 
 
 def test_restore_then_step_continues_the_recording_exactly(rec: Recording, env) -> None:
     for t in (0, 23, 49):
         restore_state(env, rec, 1, t)
-        obs = env.unwrapped.step(rec.actions[1, t])[0]
+        obs = env.unwrapped.step(rec.act[1, t])[0]
         assert np.allclose(obs["observation"], rec.obs[1, t + 1], atol=1e-8)
 
 
@@ -94,19 +94,37 @@ def test_save_load_round_trip(rec: Recording, tmp_path) -> None:
     assert meta["format"] == FORMAT and meta["env_id"] == ENV_ID and meta["seed"] == 0
 
 
+_NAMES_BEFORE_V3 = {"ag": "achieved_goal", "g": "desired_goal", "act": "actions", "reward": "rewards",
+                    "q_value": "q_values"}
+
+
 def test_a_version_1_file_loads_with_act_as_mj_act(rec: Recording, tmp_path) -> None:
-    """Format 1 called MuJoCo's actuator activation ``act``; it loads as ``mj_act``."""
-    arrays = {name: getattr(rec, name) for name in ("qpos", "qvel", "mocap_pos", "mocap_quat", "time", "sim_state",
-                                                     "obs", "achieved_goal", "desired_goal", "grip_pos", "actions",
-                                                     "rewards", "success", "q_values")}
+    """Format 1 called MuJoCo's actuator activation ``act`` (and the policy's ``actions``); they
+    load as ``mj_act`` and ``act``."""
+    arrays = {_NAMES_BEFORE_V3.get(name, name): getattr(rec, name)
+              for name in ("qpos", "qvel", "mocap_pos", "mocap_quat", "time", "sim_state", "obs", "ag", "g",
+                           "grip_pos", "act", "reward", "success", "q_value")}
     old = rec.mj_act + 1.0  # distinct values, to see they land in mj_act
     np.savez(tmp_path / "v1.npz", meta=np.array(json.dumps(rec.metadata() | {"format_version": 1})), act=old,
              **arrays)
     back = Recording.load(tmp_path / "v1.npz")
     np.testing.assert_array_equal(back.mj_act, old)
-    np.testing.assert_array_equal(back.actions, rec.actions)
-    assert "mj_act" in np.load(rec.save(tmp_path / "v2.npz")).files
-    assert json.loads(str(np.load(tmp_path / "v2.npz")["meta"]))["format_version"] == 2
+    np.testing.assert_array_equal(back.act, rec.act)
+    np.testing.assert_array_equal(back.ag, rec.ag)
+    saved = np.load(rec.save(tmp_path / "v3.npz"))
+    assert {"mj_act", "act", "ag", "g", "reward", "q_value"} <= set(saved.files)
+    assert json.loads(str(saved["meta"]))["format_version"] == 3
+
+
+def test_a_version_2_file_loads_with_the_episode_names_of_now(rec: Recording, tmp_path) -> None:
+    """Format 2 spelled the episode's arrays as gymnasium does (``achieved_goal``, ``actions``, ...)."""
+    arrays = {_NAMES_BEFORE_V3.get(name, name): getattr(rec, name)
+              for name in ("qpos", "qvel", "mj_act", "mocap_pos", "mocap_quat", "time", "sim_state", "obs", "ag",
+                           "g", "grip_pos", "act", "reward", "success", "q_value")}
+    np.savez(tmp_path / "v2.npz", meta=np.array(json.dumps(rec.metadata() | {"format_version": 2})), **arrays)
+    back = Recording.load(tmp_path / "v2.npz")
+    for name in ("ag", "g", "act", "reward", "q_value", "mj_act"):
+        np.testing.assert_array_equal(getattr(back, name), getattr(rec, name), err_msg=name)
 
 
 def test_load_errors_are_clear(rec: Recording, tmp_path) -> None:
@@ -138,13 +156,13 @@ def test_markers_equal_candidate_goals_for_the_same_seed(rec: Recording, env, st
     reward_fn = env.unwrapped.compute_reward
     for t in (0, 12, 49):
         m = hindsight_markers(rec, 1, t, strategy, 6, np.random.default_rng(42), reward_fn)
-        goals, steps = candidate_goals(rec.achieved_goal[1], t, strategy, 6, np.random.default_rng(42),
-                                       other_episodes=rec.achieved_goal)
+        goals, steps = candidate_goals(rec.ag[1], t, strategy, 6, np.random.default_rng(42),
+                                       other_episodes=rec.ag)
         np.testing.assert_array_equal(m.goals, goals)
         np.testing.assert_array_equal(m.source_steps, steps)
-        expected = reward_fn(np.repeat(rec.achieved_goal[1, t + 1][None], 6, 0), goals, None)
-        np.testing.assert_array_equal(m.rewards, expected)
-        assert set(np.unique(m.rewards)) <= {0.0, -1.0}
+        expected = reward_fn(np.repeat(rec.ag[1, t + 1][None], 6, 0), goals, None)
+        np.testing.assert_array_equal(m.reward, expected)
+        assert set(np.unique(m.reward)) <= {0.0, -1.0}
 
 
 def test_markers_at_the_final_state_and_for_none(rec: Recording, env) -> None:
@@ -156,17 +174,17 @@ def test_markers_at_the_final_state_and_for_none(rec: Recording, env) -> None:
 def test_future_marker_at_the_next_step_has_reward_zero(rec: Recording, env) -> None:
     """j = t+1 is the achieved goal of the transition itself: reward 0 by construction."""
     m = hindsight_markers(rec, 0, 48, "future", 64, np.random.default_rng(1), env.unwrapped.compute_reward)
-    assert (m.rewards[m.source_steps == 49] == 0).all() and (m.source_steps == 49).any()
+    assert (m.reward[m.source_steps == 49] == 0).all() and (m.source_steps == 49).any()
 
 
 class ReplayAgent:
     """Plays the recorded actions of one episode from a step on; Q = -|ag - g|."""
 
     def __init__(self, rec: Recording, episode: int, start: int):
-        self.actions, self.t = rec.actions[episode], start
+        self.recorded, self.t = rec.act[episode], start
 
     def act(self, obs: np.ndarray, goal: np.ndarray) -> np.ndarray:
-        a = self.actions[min(self.t, len(self.actions) - 1)]
+        a = self.recorded[min(self.t, len(self.recorded) - 1)]
         self.t += 1
         return np.repeat(a[None], len(obs), 0)
 
@@ -176,30 +194,30 @@ class ReplayAgent:
 
 def test_rollout_from_a_state_with_the_recorded_actions_replays_the_episode(rec: Recording, env) -> None:
     agent = ReplayAgent(rec, 1, 20)
-    result = rollout_from(env, rec, 1, 20, rec.desired_goal[1, 20], agent.act)
-    assert result.grip_pos.shape == (31, 3) and result.rewards.shape == (30,)
+    result = rollout_from(env, rec, 1, 20, rec.g[1, 20], agent.act)
+    assert result.grip_pos.shape == (31, 3) and result.reward.shape == (30,)
     np.testing.assert_allclose(result.grip_pos, rec.grip_pos[1, 20:], atol=1e-8)
-    np.testing.assert_allclose(result.achieved_goal, rec.achieved_goal[1, 20:], atol=1e-8)
-    assert result.success == bool(rec.final_success[1])
+    np.testing.assert_allclose(result.ag, rec.ag[1, 20:], atol=1e-8)
+    assert result.success == bool(rec.success_at_end[1])
 
 
 def test_agent_policy_records_q_and_callbacks_work(rec: Recording) -> None:
     small = record_episodes(ReplayAgent(rec, 0, 0), ENV_ID, episodes=1, seed=0)
-    assert small.source == "agent" and np.isfinite(small.q_values).all()
-    np.testing.assert_allclose(small.actions[0], rec.actions[0])  # same actions, same seed
+    assert small.source == "agent" and np.isfinite(small.q_value).all()
+    np.testing.assert_allclose(small.act[0], rec.act[0])  # same actions, same seed
     cbs = agent_callbacks(ReplayAgent(rec, 0, 0), rec)
     assert isinstance(cbs, AgentCallbacks)
-    goals = rec.achieved_goal[0, :5]
+    goals = rec.ag[0, :5]
     q = cbs.q_landscape(rec.obs[0, 0], goals)
     np.testing.assert_allclose(q, -np.linalg.norm(rec.obs[0, 0, 3:6] - goals, axis=1), rtol=1e-6)
-    what_if = cbs.what_if(0, 45, rec.desired_goal[0, 0] + 0.05)
+    what_if = cbs.what_if(0, 45, rec.g[0, 0] + 0.05)
     assert what_if.grip_pos.shape == (6, 3) and isinstance(what_if.success, bool)
 
 
 def test_zero_policy_on_reach_has_no_object() -> None:
     reach = record_episodes("zero", "FetchReach-v4", episodes=1, seed=5)
     assert not reach.has_object and reach.object_pos(0) is None
-    assert (reach.actions == 0).all() and reach.obs.shape[2] == 10
+    assert (reach.act == 0).all() and reach.obs.shape[2] == 10
 
 
 def test_bad_policy_arguments() -> None:
@@ -227,7 +245,7 @@ def test_record_from_a_checkpoint_path(tmp_path) -> None:
     runs.atomic_torch_save(ckpt, tmp_path / runs.CHECKPOINT)
     rec = record_episodes(tmp_path, episodes=1, seed=2)
     assert rec.env_id == "FetchReach-v4" and rec.source.startswith("checkpoint:")
-    assert np.isfinite(rec.q_values).all() and rec.q_values.shape == (1, 50)
+    assert np.isfinite(rec.q_value).all() and rec.q_value.shape == (1, 50)
     with pytest.raises(ValueError, match="trained on FetchReach-v4"):
         record_episodes(tmp_path, "FetchPush-v4", episodes=1)
 
@@ -239,9 +257,9 @@ def test_record_pair_gives_both_agents_the_same_starts_and_goals() -> None:
     a, b = record_pair("random", "zero", ENV_ID, episodes=2, seed=5)
     assert (a.env_id, b.env_id, a.seed, b.seed) == (ENV_ID, ENV_ID, 5, 5)
     np.testing.assert_array_equal(a.qpos[:, 0], b.qpos[:, 0])
-    np.testing.assert_array_equal(a.desired_goal, b.desired_goal)
-    assert not np.allclose(a.desired_goal[0, 0], a.desired_goal[1, 0]), "each episode has its own goal"
-    assert (b.actions == 0).all() and not (a.actions == 0).all()
+    np.testing.assert_array_equal(a.g, b.g)
+    assert not np.allclose(a.g[0, 0], a.g[1, 0]), "each episode has its own goal"
+    assert (b.act == 0).all() and not (a.act == 0).all()
     assert not np.allclose(a.grip_pos[:, -1], b.grip_pos[:, -1]), "different policies, different episodes"
 
 
@@ -251,7 +269,7 @@ def test_mismatched_recordings_are_refused(rec: Recording) -> None:
     other_seed = record_episodes("zero", ENV_ID, episodes=2, seed=1)
     with pytest.raises(RecordingError, match="episode 0 of A and B has a different start state.*same seed"):
         check_same_episodes(rec, other_seed)
-    moved_goal = dataclasses.replace(rec, desired_goal=rec.desired_goal + 0.01)
+    moved_goal = dataclasses.replace(rec, g=rec.g + 0.01)
     with pytest.raises(RecordingError, match="different desired goal"):
         check_same_episodes(rec, moved_goal)
     with pytest.raises(RecordingError, match="A has 2 episodes of 50 steps, B 1 of 50"):

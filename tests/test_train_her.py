@@ -303,7 +303,6 @@ def test_replay_shares_count_reached_goals_and_those_in_the_air():
     a (B, 1) reward from a learner's sampler counts the same as a (B,) one."""
     from her_lab.her import HERBatch
     from her_lab.train_her import replay_shares
-    buffer = EpisodeBuffer(2, 3, 1, horizon=4, capacity_transitions=40, rest_height=0.42)
     goal = np.array([[1.0, 0.8, 0.42], [1.0, 0.8, 0.60], [1.0, 0.8, 0.60], [1.0, 0.8, 0.43]], dtype=np.float32)
     reward = np.array([0.0, 0.0, -1.0, 0.0], dtype=np.float32)
     zeros = np.zeros((4, 2), dtype=np.float32)
@@ -311,9 +310,8 @@ def test_replay_shares_count_reached_goals_and_those_in_the_air():
         batch = HERBatch(obs=zeros, act=zeros[:, :1], goal=goal, next_obs=zeros, next_ag=goal, reward=r,
                          episode=np.zeros(4, int), t=np.zeros(4, int), relabelled=np.ones(4, bool),
                          goal_episode=np.zeros(4, int), goal_step=np.zeros(4, int))
-        assert replay_shares(batch, buffer) == {"reached_share": 0.75, "air_reached_share": 0.25}
-    no_object = EpisodeBuffer(2, 3, 1, horizon=4, capacity_transitions=40)
-    assert replay_shares(batch, no_object)["air_reached_share"] == 0.0
+        assert replay_shares(batch, 0.42) == {"reached_share": 0.75, "air_reached_share": 0.25}
+    assert replay_shares(batch, None)["air_reached_share"] == 0.0  # no object: nothing is in the air
 
 
 def test_metrics_of_a_run_resumed_onto_new_columns_read_as_nan(tmp_path):

@@ -65,9 +65,9 @@ def test_set_step_moves_the_scene_to_the_recorded_positions(viewer: ReplayViewer
     viewer.set_episode(1)
     viewer.set_step(step)
     assert (viewer.episode, viewer.step) == (1, step)
-    np.testing.assert_allclose(body_position(viewer, "object0"), rec.achieved_goal[1, step], atol=1e-5)
-    np.testing.assert_allclose(viewer.scene.goal.position, rec.desired_goal[1, step], atol=1e-6)
-    np.testing.assert_allclose(viewer.scene.achieved.position, rec.achieved_goal[1, step], atol=1e-6)
+    np.testing.assert_allclose(body_position(viewer, "object0"), rec.ag[1, step], atol=1e-5)
+    np.testing.assert_allclose(viewer.scene.goal.position, rec.g[1, step], atol=1e-6)
+    np.testing.assert_allclose(viewer.scene.achieved.position, rec.ag[1, step], atol=1e-6)
     assert viewer._gui["step"].value == step
     trail = np.asarray(viewer.scene.grip_trail.points)
     np.testing.assert_allclose(trail[:, 0], rec.grip_pos[1, :-1], atol=1e-5)
@@ -88,8 +88,8 @@ def test_markers_in_the_scene_are_the_candidate_goals(viewer: ReplayViewer, rec:
     viewer.set_step(12)
     assert viewer._gui["k"].value == 5
     for strategy in ("final", "future", "episode", "random"):
-        goals, _ = candidate_goals(rec.achieved_goal[1], 12, strategy, 5, viewer.marker_rng(strategy),
-                                   other_episodes=rec.achieved_goal)
+        goals, _ = candidate_goals(rec.ag[1], 12, strategy, 5, viewer.marker_rng(strategy),
+                                   other_episodes=rec.ag)
         np.testing.assert_allclose(viewer.scene.marker_positions(strategy), goals, atol=1e-6)
     viewer.configure_hindsight({"final", "future", "episode"})
     assert viewer.scene.marker_positions("random") is None and not viewer._gui["strategy_random"].value
@@ -108,7 +108,7 @@ def test_the_first_view_frames_the_task(viewer: ReplayViewer, rec: Recording) ->
     px, depth = pose.project(task_points(rec), 1000, 700)
     assert (depth > 0).all()
     assert (np.abs(px[:, 0] - 500) < 0.35 * 1000).all() and (np.abs(px[:, 1] - 350) < 0.35 * 700).all(), px
-    goal_px, _ = pose.project(rec.desired_goal[:, 0], 1000, 700)
+    goal_px, _ = pose.project(rec.g[:, 0], 1000, 700)
     assert (np.abs(goal_px - [500, 350]) < [300, 210]).all(), "a goal is outside the central 60% of the view"
     np.testing.assert_allclose(viewer.server.initial_camera.position, pose.position)
     assert np.linalg.norm(robot_view().position - robot_view().look_at) > np.linalg.norm(pose.position - pose.look_at)
@@ -210,7 +210,7 @@ def test_reward_colors() -> None:
 
 
 def test_panel_plot_has_a_cursor(rec: Recording) -> None:
-    plot = EpisodePlot(rec.q_values[0], rec.distance_to_goal(0), rec.rewards[0], rec.distance_threshold)
+    plot = EpisodePlot(rec.q_value[0], rec.distance_to_goal(0), rec.reward[0], rec.distance_threshold)
     frame = plot.frame(20)
     assert frame.ndim == 3 and frame.shape[2] == 3
     assert (frame[:, plot.cursor_x[20]] == CURSOR_RGB).all()
@@ -244,7 +244,7 @@ def test_buffer_goals_control_adds_and_removes_scene_nodes(viewer: ReplayViewer,
     for strategy, cloud in viewer.buffer_clouds.items():
         drawn = np.asarray(scene.get_handle_by_name(f"/overlays/buffer/{strategy}").points)
         assert len(drawn) == 30 and all((np.abs(cloud.goals - p).max(1) < 1e-6).any() for p in drawn)
-    np.testing.assert_allclose(scene.get_handle_by_name(names[-1]).points, rec.desired_goal[:, 0], atol=1e-6)
+    np.testing.assert_allclose(scene.get_handle_by_name(names[-1]).points, rec.g[:, 0], atol=1e-6)
     assert "| future |" in viewer._gui["buffer_text"].content and viewer._gui["buffer_on"].value
     viewer.show_buffer_goals(True, {"final"})
     assert viewer.scene.buffer_node_names == [names[0], names[-1]] and scene.get_handle_by_name(names[1]) is None
@@ -256,7 +256,7 @@ def test_buffer_goals_control_adds_and_removes_scene_nodes(viewer: ReplayViewer,
 
 
 def test_a_buffer_of_another_env_is_refused(rec: Recording) -> None:
-    other = StoredEpisodes("FetchReach-v4", rec.achieved_goal, rec.desired_goal[:, 0], "reach")
+    other = StoredEpisodes("FetchReach-v4", rec.ag, rec.g[:, 0], "reach")
     with pytest.raises(RecordingError, match="the buffer is of FetchReach-v4"):
         ReplayViewer(rec, buffer=other)
 
@@ -294,7 +294,7 @@ def test_without_gl_and_with_an_agent(rec: Recording, monkeypatch) -> None:
         v.show_q_landscape(True)
         assert v._gui["q_on"].value
         assert v.scene.q_cloud.visible and np.asarray(v.scene.q_cloud.points).shape[1] == 3
-        goal = rec.desired_goal[0, 0] + np.array([0.05, 0.0, 0.0])
+        goal = rec.g[0, 0] + np.array([0.05, 0.0, 0.0])
         result = v.run_what_if(goal)
         assert result.grip_pos.shape == (rec.horizon - 5 + 1, 3)
         assert v.scene.what_if_goal.visible and v.scene.what_if_grip.visible
@@ -387,10 +387,10 @@ def test_comparison_plot_has_both_agents_curves(pair) -> None:
     a, b = pair
     plot = ComparisonPlot([Curves.of(a, 1, "A: zero"), Curves.of(b, 1, "B: push")], a.distance_threshold)
     assert set(plot.drawn) == {("Q", "A: zero"), ("Q", "B: push"), ("distance", "A: zero"), ("distance", "B: push")}
-    np.testing.assert_allclose(plot.drawn["Q", "A: zero"], a.q_values[1], rtol=1e-6)
-    np.testing.assert_allclose(plot.drawn["Q", "B: push"], b.q_values[1], rtol=1e-6)
+    np.testing.assert_allclose(plot.drawn["Q", "A: zero"], a.q_value[1], rtol=1e-6)
+    np.testing.assert_allclose(plot.drawn["Q", "B: push"], b.q_value[1], rtol=1e-6)
     np.testing.assert_allclose(plot.drawn["distance", "B: push"], b.distance_to_goal(1))
-    assert not np.allclose(a.q_values[1], b.q_values[1])
+    assert not np.allclose(a.q_value[1], b.q_value[1])
     from matplotlib.colors import to_rgb
 
     for color in AGENT_COLORS:  # both curves are on the pixels
@@ -408,11 +408,11 @@ def test_compare_viewer_replays_both_agents_side_by_side(compare_viewer: ReplayV
     v = compare_viewer
     v.set_episode(1)
     v.set_step(30)
-    np.testing.assert_allclose(body_position(v, "object0"), a.achieved_goal[1, 30], atol=1e-5)
-    np.testing.assert_allclose(body_position(v, "object0", v.scene_b), b.achieved_goal[1, 30], atol=1e-5)
+    np.testing.assert_allclose(body_position(v, "object0"), a.ag[1, 30], atol=1e-5)
+    np.testing.assert_allclose(body_position(v, "object0", v.scene_b), b.ag[1, 30], atol=1e-5)
     np.testing.assert_allclose(body_position(v, "robot0:r_gripper_finger_link", v.scene_b),
                                b.grip_pos[1, 30], atol=0.03)
-    np.testing.assert_allclose(v.scene_b.goal.position, b.desired_goal[1, 30])
+    np.testing.assert_allclose(v.scene_b.goal.position, b.g[1, 30])
     # Two scenes of one model, no node names shared: B's all lie under its root, placed beside A.
     names_a = {g.handle.name for g in v.scene.mj._mesh_groups}
     names_b = {g.handle.name for g in v.scene_b.mj._mesh_groups}
@@ -423,7 +423,7 @@ def test_compare_viewer_replays_both_agents_side_by_side(compare_viewer: ReplayV
     agents = v._gui["agents"].content
     assert "| **A** | zero.pt |" in agents and "| **B** | push.pt |" in agents
     for rec, side in ((a, "A"), (b, "B")):
-        outcome = "success" if rec.final_success[1] else "failure"
+        outcome = "success" if rec.success_at_end[1] else "failure"
         assert f"| **{side}** | {'zero.pt' if side == 'A' else 'push.pt'} | {outcome} |" in agents
     assert v.episode_labels[1].startswith("1: A ") and " · B " in v.episode_labels[1]
     assert f"|ag-g| = {b.distance_to_goal(1)[30]:.3f}" in v._gui["info"].content
@@ -576,8 +576,7 @@ def block_moves_once(rec: Recording, e: int = 0, s: int = 20, shift: float = 0.0
     from her_lab.envs import make_env
 
     fields = {}
-    for name in ("qpos", "qvel", "mj_act", "mocap_pos", "mocap_quat", "time", "obs", "achieved_goal",
-                 "desired_goal", "grip_pos"):
+    for name in ("qpos", "qvel", "mj_act", "mocap_pos", "mocap_quat", "time", "obs", "ag", "g", "grip_pos"):
         a = getattr(rec, name)[e:e + 1].copy()
         a[:] = a[:, s:s + 1]
         fields[name] = a
@@ -586,9 +585,9 @@ def block_moves_once(rec: Recording, e: int = 0, s: int = 20, shift: float = 0.0
     adr = env.unwrapped.model.joint("object0:joint").qposadr[0]
     env.close()
     fields["qpos"][0, s + 1:s + 1 + steps, adr] += shift
-    fields["achieved_goal"][0, s + 1:s + 1 + steps, 0] += shift
+    fields["ag"][0, s + 1:s + 1 + steps, 0] += shift
     fields["sim_state"] = np.zeros((1, rec.horizon + 1, 1))
-    for name in ("actions", "rewards", "success", "q_values"):
+    for name in ("act", "reward", "success", "q_value"):
         fields[name] = getattr(rec, name)[e:e + 1]
     return dataclasses.replace(rec, **fields)
 
@@ -646,7 +645,7 @@ def test_browser_sees_the_block_move_the_goal_centred_and_labels_apart(rec: Reco
         np.testing.assert_allclose(pose.position, v.scene.view.position, atol=1e-3)  # the task view first
         scene_part = np.zeros(before.shape[:2], bool)
         scene_part[:, :size["width"] - PANEL_PX] = True
-        block = _region(pose, moving.achieved_goal[0, s:s + 2], size, 70)
+        block = _region(pose, moving.ag[0, s:s + 2], size, 70)
         resolution = canvas_resolution(page)
         v.set_step(s + 1)
         after = wait_until_steady(page, box)
@@ -719,7 +718,7 @@ def test_browser_exported_html_shows_what_the_live_viewer_shows(rec: Recording, 
         first = wait_until_steady(page, box)
         page.screenshot(path=str(tmp_path / "exported.png"))
         size = {"width": int(box["width"]), "height": int(box["height"])}
-        block = _region(pose, moving.achieved_goal[0, s:s + 2], size, 70)
+        block = _region(pose, moving.ag[0, s:s + 2], size, 70)
         rest = ~block
         rest[-60:] = False  # the playback bar's time changes
         resolution = canvas_resolution(page)
@@ -800,7 +799,7 @@ def test_a_replaced_recording_file_is_reloaded_and_a_broken_one_is_not(rec: Reco
         assert v.recording.n_episodes == 3 and len(v._gui["episode"].options) == 3
         assert v.playing  # the reload did not stop playback
         v.pause()  # (to compare the scene with a step that does not move)
-        np.testing.assert_allclose(v.scene.goal.position, three.desired_goal[1, v.step], atol=1e-6)
+        np.testing.assert_allclose(v.scene.goal.position, three.g[1, v.step], atol=1e-6)
         assert v.episode == 1  # where the learner was
         v.play()
 

@@ -25,7 +25,7 @@ notebooks). ``from her_lab import course`` gives all of it as one namespace.
 """
 
 from her_lab.course.ddpg_checks import check_clipped_targets, check_critic_targets, check_ddpg_update, check_soft_update
-from her_lab.course.experiments import Runs, compare_with_predictions, final_success, plot_variants, run_variants
+from her_lab.course.experiments import Runs, compare_with_predictions, last_test_success, plot_variants, run_variants
 from her_lab.course.fixtures import _fetch_reward, _random_walk_buffer
 from her_lab.course.framework import (
     PACKAGE_ROOT,
@@ -59,7 +59,7 @@ __all__ = [
     "check_ddpg_update", "check_future_strategy", "check_goal_tensors", "check_her_batch", "check_normalize",
     "check_predictions", "check_relabel_batch", "check_reward_function", "check_soft_update",
     "check_strategy_sampler", "check_summary", "check_verdict", "compare_with_predictions", "exercise",
-    "final_success", "find_asset", "grading", "plot_variants", "run_variants", "show_solution", "show_source",
+    "last_test_success", "find_asset", "grading", "plot_variants", "run_variants", "show_solution", "show_source",
     "_fetch_reward", "_random_walk_buffer", "check_ou_stationary_std", "check_relabelled_share",
     "check_return_of_reaching", "check_target_gap", "explain", "quiz", "show_table",
 ]

@@ -50,8 +50,8 @@ def run_variants(env_id: str, configs: dict[str, HERConfig], seeds: Sequence[int
     return runs
 
 
-def final_success(runs: Runs) -> dict[str, list[float]]:
-    """Each variant's last test success, one value per seed."""
+def last_test_success(runs: Runs) -> dict[str, list[float]]:
+    """Each variant's test success after its last epoch, one value per seed."""
     return {name: [rows[-1]["test_success"] for rows in per_seed] for name, per_seed in runs.items()}
 
 
@@ -62,7 +62,7 @@ def plot_variants(runs: Runs, title: str, dpi: int = 80) -> Figure:
 
     fig = Figure(figsize=(10, 3.4), dpi=dpi)
     left, right = fig.subplots(1, 2, gridspec_kw={"width_ratios": [3, 2]})
-    finals = final_success(runs)
+    finals = last_test_success(runs)
     for i, (name, per_seed) in enumerate(runs.items()):
         color = f"C{i}"
         n = min(len(rows) for rows in per_seed)
@@ -91,7 +91,7 @@ def compare_with_predictions(predictions: Callable[[], dict[str, float]], runs: 
     except NotImplementedError:
         guessed = {}
         print(f"({_name(predictions)} is not written yet: no predictions to compare)")
-    for name, values in final_success(runs).items():
+    for name, values in last_test_success(runs).items():
         mine = guessed.get(name)
         said = "   -" if mine is None else f"{mine:4.2f}"
         seeds = ", ".join(f"{v:.2f}" for v in values)

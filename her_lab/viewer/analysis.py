@@ -21,12 +21,12 @@ from her_lab.record import GoalAgentLike, Policy, Recording, restore_state
 @dataclass
 class HindsightMarkers:
     """The k hindsight goals of one transition: goals (k, goal_dim), source_steps (k,),
-    rewards (k,) = r(ag_{t+1}, g') (0 reached, -1 not)."""
+    reward (k,) = r(ag_{t+1}, g') (0 reached, -1 not)."""
 
     strategy: str
     goals: np.ndarray
     source_steps: np.ndarray
-    rewards: np.ndarray
+    reward: np.ndarray
 
 
 def hindsight_markers(recording: Recording, episode: int, t: int, strategy: GoalStrategy | str, k: int,
@@ -36,11 +36,11 @@ def hindsight_markers(recording: Recording, episode: int, t: int, strategy: Goal
     Empty at t = T, the final state, which starts no transition."""
     e = recording.episode(episode)
     strategy = GoalStrategy.parse(strategy)
-    ag = recording.achieved_goal[e]
+    ag = recording.ag[e]
     if t >= recording.horizon:
         goals, steps = np.zeros((0, ag.shape[1])), np.zeros(0, dtype=np.int64)
     else:
-        goals, steps = candidate_goals(ag, t, strategy, k, rng, other_episodes=recording.achieved_goal)
+        goals, steps = candidate_goals(ag, t, strategy, k, rng, other_episodes=recording.ag)
     # The reward of a relabelled transition uses the NEXT achieved goal, ag_{t+1}.
     next_ag = np.repeat(ag[min(t + 1, recording.horizon)][None], len(goals), axis=0)
     rewards = np.zeros(0, np.float32)
@@ -52,7 +52,7 @@ def hindsight_markers(recording: Recording, episode: int, t: int, strategy: Goal
 def goal_grid(recording: Recording, n: int = 8, margin: float = 0.15) -> np.ndarray:
     """Candidate goals on an n x n x n//2 grid around the recording's goals and
     achieved goals (the table area), shape (N, 3)."""
-    pts = np.concatenate([recording.achieved_goal.reshape(-1, 3), recording.desired_goal.reshape(-1, 3)])
+    pts = np.concatenate([recording.ag.reshape(-1, 3), recording.g.reshape(-1, 3)])
     lo, hi = pts.min(0) - margin, pts.max(0) + margin
     lo[2] = max(lo[2], pts[:, 2].min() - 0.01)
     hi[2] = max(hi[2], lo[2] + 0.3)
@@ -63,12 +63,12 @@ def goal_grid(recording: Recording, n: int = 8, margin: float = 0.15) -> np.ndar
 @dataclass
 class WhatIf:
     """A rollout from a recorded state toward another goal: grip_pos (n+1, 3),
-    achieved_goal (n+1, goal_dim), rewards (n,), success at the end."""
+    ag (n+1, goal_dim), reward (n,), success at the end."""
 
     goal: np.ndarray
     grip_pos: np.ndarray
-    achieved_goal: np.ndarray
-    rewards: np.ndarray
+    ag: np.ndarray
+    reward: np.ndarray
     success: bool
 
     def as_dict(self) -> dict[str, Any]:

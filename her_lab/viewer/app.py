@@ -305,7 +305,7 @@ class ReplayViewer:
         shown = {s: c for s, c in self.buffer_clouds.items() if s in self.buffer_strategies}
         rng = np.random.default_rng(1)
         self.scene.set_buffer_goals({s: c.subsample(self.buffer_points, rng).goals for s, c in shown.items()},
-                                    episodes.desired_goals)
+                                    episodes.g)
         drawn = min(self.buffer_points, max((len(c) for c in shown.values()), default=0))
         self._gui["buffer_text"].content = "\n".join([
             f"{episodes.source}: {episodes.n_episodes} episodes, k = {BUFFER_K} goals per transition, "
@@ -314,7 +314,7 @@ class ReplayViewer:
     def _place_what_if_gizmo(self) -> None:
         gizmo = self._gui.get("gizmo")
         if gizmo is not None:
-            gizmo.position = self.recording.desired_goal[self.episode, 0]
+            gizmo.position = self.recording.g[self.episode, 0]
 
     def marker_rng(self, strategy: str) -> np.random.Generator:
         """The generator the markers of ``strategy`` at the current step are drawn with."""
@@ -330,8 +330,8 @@ class ReplayViewer:
             self.scene.set_what_if(result)
             self._gui["what_if_text"].content = (
                 f"what-if from step {self.step}: **{'success' if result.success else 'failure'}** "
-                f"after {len(result.rewards)} steps, final |ag-g| = "
-                f"{np.linalg.norm(result.achieved_goal[-1] - result.goal):.3f}")
+                f"after {len(result.reward)} steps, final |ag-g| = "
+                f"{np.linalg.norm(result.ag[-1] - result.goal):.3f}")
         return result
 
     # ------------------------------------------------------------------ a replaced recording
@@ -416,7 +416,7 @@ class ReplayViewer:
         self._gui["step"].value = s
         if self.recording_b is None:
             self._gui["info"].content = (
-                f"step **{s}/{rec.horizon}** · r_{t} = {rec.rewards[e, t]:+.0f} · Q = {rec.q_values[e, t]:.2f} · "
+                f"step **{s}/{rec.horizon}** · r_{t} = {rec.reward[e, t]:+.0f} · Q = {rec.q_value[e, t]:.2f} · "
                 f"|ag-g| = {rec.distance_to_goal(e)[s]:.3f} · success {bool(rec.success[e, t])}")
         else:
             self._gui["agents"].content = pair.agents_text(rec, self.recording_b, self.labels, e)
@@ -429,7 +429,7 @@ class ReplayViewer:
         if e not in self._plots:
             rec = self.recording
             if self.recording_b is None:
-                self._plots[e] = EpisodePlot(rec.q_values[e], rec.distance_to_goal(e), rec.rewards[e],
+                self._plots[e] = EpisodePlot(rec.q_value[e], rec.distance_to_goal(e), rec.reward[e],
                                              rec.distance_threshold)
             else:
                 curves = [Curves.of(rec, e, f"A: {self.labels[0]}"), Curves.of(self.recording_b, e, f"B: {self.labels[1]}")]
@@ -536,7 +536,7 @@ def goals_table(markers: list[HindsightMarkers], step: int, horizon: int) -> str
     if step >= horizon:
         return f"*step {step} is the final state: it starts no transition, so nothing is relabelled*"
     rows = [f"| {m.strategy} | {j} | {'0' if r == 0 else f'{r:.0f}'} | {g[0]:.3f}, {g[1]:.3f}, {g[2]:.3f} |"
-            for m in markers for j, r, g in zip(m.source_steps, m.rewards, m.goals)]
+            for m in markers for j, r, g in zip(m.source_steps, m.reward, m.goals)]
     if not rows:
         return "*no strategy chosen*"
     return "\n".join([f"goals for transition t = {step}:", "", "| strategy | j | r | g' |", "|---|---|---|---|", *rows])
@@ -549,4 +549,4 @@ def _strategy_choice(strategies: set[str]) -> str:
 
 def _episode_labels(recording: Recording) -> list[str]:
     """The episode selector's entries: "3: success"."""
-    return [f"{e}: {'success' if s else 'failure'}" for e, s in enumerate(recording.final_success)]
+    return [f"{e}: {'success' if s else 'failure'}" for e, s in enumerate(recording.success_at_end)]

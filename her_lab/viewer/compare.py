@@ -77,12 +77,12 @@ def _outcome(success: float) -> str:
 
 def episode_labels(a: Recording, b: Recording) -> list[str]:
     """The episode selector's entries: "3: A success · B failure"."""
-    return [f"{e}: A {_outcome(sa)} · B {_outcome(sb)}" for e, (sa, sb) in enumerate(zip(a.final_success, b.final_success))]
+    return [f"{e}: A {_outcome(sa)} · B {_outcome(sb)}" for e, (sa, sb) in enumerate(zip(a.success_at_end, b.success_at_end))]
 
 
 def agents_text(a: Recording, b: Recording, labels: tuple[str, str], episode: int) -> str:
     """The panel's table of the two agents: name, success on ``episode``, success rate."""
-    rows = [f"| **{side}** | {name} | {_outcome(rec.final_success[episode])} | {rec.final_success.mean():.2f} |"
+    rows = [f"| **{side}** | {name} | {_outcome(rec.success_at_end[episode])} | {rec.success_at_end.mean():.2f} |"
             for side, name, rec in (("A", labels[0], a), ("B", labels[1], b))]
     header = f"| | agent | episode {episode} | all {a.n_episodes} |"
     return "\n".join([header, "|---|---|---|---|", *rows])
@@ -91,6 +91,6 @@ def agents_text(a: Recording, b: Recording, labels: tuple[str, str], episode: in
 def step_text(a: Recording, b: Recording, episode: int, step: int) -> str:
     """The panel's line for one step: Q and |ag - g| of each agent."""
     t = min(step, a.horizon - 1)
-    parts = [f"{side}: Q = {rec.q_values[episode, t]:.2f}, |ag-g| = {rec.distance_to_goal(episode)[step]:.3f}"
+    parts = [f"{side}: Q = {rec.q_value[episode, t]:.2f}, |ag-g| = {rec.distance_to_goal(episode)[step]:.3f}"
              for side, rec in (("A", a), ("B", b))]
     return f"step **{step}/{a.horizon}** · " + " · ".join(parts)

@@ -43,7 +43,7 @@ class EpochReplay:
     @property
     def status(self) -> str:
         test = "" if self.test_success is None else f" · the run's test success {self.test_success:.2f}"
-        won = int(self.recording.final_success.sum())
+        won = int(self.recording.success_at_end.sum())
         return (f"run at epoch **{self.epoch}** · {self.env_steps:,} env steps{test} · "
                 f"these {self.recording.n_episodes} episodes: {won} reached the goal")
 

@@ -220,7 +220,7 @@ def _what_if_controls(v: PanelHost, h: dict[str, Any]) -> None:
                                              if enabled else "*needs an agent (ReplayViewer(recording, agent=...))*")
     h["gizmo"] = v.server.scene.add_transform_controls(
         "/overlays/what_if_gizmo", scale=0.15, disable_rotations=True, visible=False,
-        position=v.recording.desired_goal[0, 0])
+        position=v.recording.g[0, 0])
 
     @h["what_if_on"].on_update
     def _(_: Any) -> None:

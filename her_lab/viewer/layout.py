@@ -66,9 +66,9 @@ def task_points(recording: Recording) -> np.ndarray:
     """What the first view must show, (N, 3): every episode's desired goal, the block at
     the start and end, and the gripper at the start."""
     e = np.arange(recording.n_episodes)
-    parts = [recording.desired_goal[e, 0], recording.grip_pos[e, 0]]
+    parts = [recording.g[e, 0], recording.grip_pos[e, 0]]
     if recording.has_object:
-        parts += [recording.achieved_goal[e, 0], recording.achieved_goal[e, -1]]
+        parts += [recording.ag[e, 0], recording.ag[e, -1]]
     return np.concatenate(parts)
 
 

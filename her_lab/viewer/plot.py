@@ -21,15 +21,15 @@ class EpisodePlot:
     """Three stacked panels over steps 0..T; ``frame(step)`` -> (H, W, 3) uint8.
 
     Args:
-        q_values: Q(s_t || g, a_t), shape (T,); NaN without a critic.
-        distance: |ag_t - g|, shape (T+1,). rewards: r_t, shape (T,).
+        q_value: Q(s_t || g, a_t), shape (T,); NaN without a critic.
+        distance: |ag_t - g|, shape (T+1,). reward: r_t, shape (T,).
         threshold: the success radius, drawn on the distance panel.
     """
 
-    def __init__(self, q_values: np.ndarray, distance: np.ndarray, rewards: np.ndarray,
+    def __init__(self, q_value: np.ndarray, distance: np.ndarray, reward: np.ndarray,
                  threshold: float, width: int = 420, height: int = 330):
-        self.horizon = len(rewards)
-        self.image, self.cursor_x = _draw(q_values, distance, rewards, threshold, width, height)
+        self.horizon = len(reward)
+        self.image, self.cursor_x = _draw(q_value, distance, reward, threshold, width, height)
 
     def frame(self, step: int) -> np.ndarray:
         """The plot with a vertical cursor at ``step`` (clipped to [0, T])."""
@@ -84,18 +84,18 @@ def _q_panel(ax, steps: np.ndarray, q: np.ndarray) -> None:
 # ---------------------------------------------------------------------- two agents
 @dataclass
 class Curves:
-    """One agent's curves over one episode: ``q_values`` Q(s_t || g, a_t) (T,), NaN
+    """One agent's curves over one episode: ``q_value`` Q(s_t || g, a_t) (T,), NaN
     without a critic, and ``distance`` |ag_t - g| (T+1,)."""
 
     label: str
-    q_values: np.ndarray
+    q_value: np.ndarray
     distance: np.ndarray
 
     @classmethod
     def of(cls, recording: Recording, episode: int, label: str) -> "Curves":
         """The curves of ``episode`` of ``recording``."""
         e = recording.episode(episode)
-        return cls(label, recording.q_values[e], recording.distance_to_goal(e))
+        return cls(label, recording.q_value[e], recording.distance_to_goal(e))
 
 
 def draw_comparison(axes, curves: list[Curves], threshold: float, fontsize: float = 7, legend: bool = True) -> None:
@@ -104,7 +104,7 @@ def draw_comparison(axes, curves: list[Curves], threshold: float, fontsize: floa
     ax_q, ax_d = axes
     for i, c in enumerate(curves):
         style = {"color": AGENT_COLORS[i % 2], "ls": AGENT_STYLES[i % 2], "lw": 1.3, "label": c.label}
-        ax_q.plot(np.arange(len(c.q_values)), c.q_values, **style)
+        ax_q.plot(np.arange(len(c.q_value)), c.q_value, **style)
         ax_d.plot(np.arange(len(c.distance)), c.distance, **style)
     ax_d.axhline(threshold, color="tab:green", ls=":", lw=0.8)
     ax_q.set_ylabel("Q(s,a,g)", fontsize=fontsize)
@@ -113,7 +113,7 @@ def draw_comparison(axes, curves: list[Curves], threshold: float, fontsize: floa
     ax_d.set_xlim(0, max(len(c.distance) for c in curves) - 1)
     if legend:
         ax_q.legend(fontsize=fontsize, loc="best", frameon=False)
-    if all(np.all(np.isnan(c.q_values)) for c in curves):
+    if all(np.all(np.isnan(c.q_value)) for c in curves):
         ax_q.text(0.5, 0.5, "no critic (Q = NaN)", ha="center", va="center", transform=ax_q.transAxes,
                   fontsize=fontsize + 1)
 
@@ -127,7 +127,7 @@ class ComparisonPlot:
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
 
-        self.horizon = len(curves[0].q_values)
+        self.horizon = len(curves[0].q_value)
         fig = Figure(figsize=(width / 100, height / 100), dpi=100)
         canvas = FigureCanvasAgg(fig)
         axes = fig.subplots(2, 1, sharex=True)

@@ -90,7 +90,7 @@ def label_groups(markers: HindsightMarkers, radius: float = MERGE_RADIUS) -> lis
     """One (text, position (3,)) per group of hindsight goals within ``radius`` of the
     group's first goal with the same reward: ``"j=38,41 r=0"`` (j = source step)."""
     groups: list[tuple[np.ndarray, float, list[int]]] = []
-    for goal, j, r in zip(markers.goals, markers.source_steps, markers.rewards):
+    for goal, j, r in zip(markers.goals, markers.source_steps, markers.reward):
         for center, reward, steps in groups:
             if reward == r and np.linalg.norm(goal - center) < radius:
                 steps.append(int(j))
@@ -214,8 +214,8 @@ class ReplayScene:
         restore_state(self.env, rec, e, s)
         self.mj.update_from_mjdata(self.env.unwrapped.data)
         with self.server.atomic():
-            self.goal.position = rec.desired_goal[e, s]
-            self.achieved.position = rec.achieved_goal[e, s]
+            self.goal.position = rec.g[e, s]
+            self.achieved.position = rec.ag[e, s]
             self._draw_trails(e, s)
         self.episode, self.step = e, s
 
@@ -243,7 +243,7 @@ class ReplayScene:
 
     def _goal_box(self) -> np.ndarray:
         rec = self.recording
-        return disc_box(rec.desired_goal[self.episode, self.step], rec.distance_threshold, self.view)
+        return disc_box(rec.g[self.episode, self.step], rec.distance_threshold, self.view)
 
     def _draw_marker_batch(self, m: HindsightMarkers) -> None:
         n = len(m.goals)
@@ -251,7 +251,7 @@ class ReplayScene:
         if handle is not None and len(handle.batched_positions) != n:
             handle.remove()
             handle = None
-        pos, colors = m.goals.astype(np.float32), reward_colors(m.rewards)
+        pos, colors = m.goals.astype(np.float32), reward_colors(m.reward)
         if handle is None:
             mesh = _marker_meshes()[m.strategy]
             self._markers[m.strategy] = self.server.scene.add_batched_meshes_simple(
@@ -333,8 +333,8 @@ class ReplayScene:
             return
         self.what_if_grip.points = np.stack([result.grip_pos[:-1], result.grip_pos[1:]], 1).astype(np.float32)
         self.what_if_grip.visible = len(result.grip_pos) > 1
-        if self.recording.has_object and len(result.achieved_goal) > 1:
-            ag = result.achieved_goal
+        if self.recording.has_object and len(result.ag) > 1:
+            ag = result.ag
             self.what_if_object.points = np.stack([ag[:-1], ag[1:]], 1).astype(np.float32)
             self.what_if_object.visible = True
         self.what_if_goal.position, self.what_if_goal.visible = result.goal, True
