@@ -36,6 +36,39 @@ def test_throughput_smoke(tmp_path):
 
 
 @pytest.mark.slow
+def test_epoch_floor_smoke(tmp_path):
+    """The split covers the timed epoch, and the floor and the minutes follow from it."""
+    out = tmp_path / "f.json"
+    proc = run("benchmarks.epoch_floor", "--env-id", "FetchReach-v4", "--epochs", "2", "--physics-steps", "100",
+               "--repeats", "1", "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    data = json.loads(out.read_text())
+    split = data["epoch_seconds"]
+    assert split["total"] == pytest.approx(sum(v for k, v in split.items() if k != "total"))
+    assert min(split[k] for k in ("collection", "learning", "evaluation")) > 0
+    floor = data["floor_seconds"]
+    assert floor["updates"] == 10 * 40 and floor["train_env_steps"] == 10 * 2 * 50  # the Reach preset's epoch
+    assert floor["epoch"] == pytest.approx(floor["physics"] + floor["update_matmuls"] + floor["update_fixed"])
+    assert data["steps_to_0.9"]["median"] == np.median(data["steps_to_0.9"]["per_seed"])
+    minutes = data["minutes_to_0.9"]
+    assert minutes["at_this_epoch"] == pytest.approx(data["steps_to_0.9"]["median"] / 1000 * split["total"] / 60)
+    assert data["provenance"]["machine"]["cores"] >= 1
+
+
+def test_epoch_floor_counts_each_call_in_the_epoch_it_started():
+    from benchmarks.epoch_floor import PARTS, Stopwatch
+
+    watch = Stopwatch()
+    watch.calls["evaluation"] = [(0.0, 1.0), (9.0, 1.0)]  # epoch 1's tests end at 1 s, epoch 2's at 10 s
+    watch.calls["collection"] = [(0.5, 0.2), (2.0, 3.0)]  # the first inside epoch 1's window: not counted
+    watch.calls["learning"] = [(5.0, 2.5)]
+    split = watch.epoch_split(2)
+    assert split["total"] == 9.0 and split["collection"] == 3.0 and split["learning"] == 2.5
+    assert split["evaluation"] == 1.0 and split["rest"] == pytest.approx(2.5)
+    assert set(split) == {*PARTS, "rest", "total"}
+
+
+@pytest.mark.slow
 def test_where_time_goes_smoke(tmp_path):
     out = tmp_path / "w.json"
     proc = run("benchmarks.where_time_goes", "--repeats", "1", "--vector-steps", "50", "--envs-per-worker", "1",
