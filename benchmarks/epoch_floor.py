@@ -1,8 +1,8 @@
 """The floor of a training epoch: where its wall-clock goes, and what that allows.
 
 One invocation trains the task's preset for ``--epochs`` epochs (the first warms up) with
-timers around the loop's parts, and times one epoch in steady state (from the end of one
-epoch's test episodes to the end of the next one's):
+timers around the loop's parts, and times each later epoch (from the end of one epoch's test
+episodes to the end of the next one's; medians over those epochs):
 
 * collection: the training episodes (physics on the workers, the policy, the pipes);
 * relabelling: ``sample_her_batch`` (each update's minibatch and the normaliser's batch);
@@ -75,9 +75,9 @@ class Stopwatch:
         return split
 
 
-def timed_epochs(env_id: str, epochs: int, seed: int) -> tuple[dict[str, float], Any]:
+def timed_epochs(env_id: str, epochs: int, seed: int) -> tuple[list[dict[str, float]], Any]:
     """Train ``env_id``'s preset for ``epochs`` epochs in a temporary run directory, timing
-    the parts; returns the last epoch's split and the config."""
+    the parts; returns the split of each epoch after the first, and the config."""
     cfg = her_preset(env_id).replace(epochs=epochs)
     watch = Stopwatch()
     patched = {(loop, "collect_goal_episodes"): "collection", (loop, "sample_her_batch"): "relabelling",
@@ -92,7 +92,7 @@ def timed_epochs(env_id: str, epochs: int, seed: int) -> tuple[dict[str, float],
     finally:
         for (owner, name), fn in originals.items():
             setattr(owner, name, fn)
-    return watch.epoch_split(epochs), cfg
+    return [watch.epoch_split(epoch) for epoch in range(2, epochs + 1)], cfg
 
 
 def floor_seconds(env_id: str, cfg: Any, physics_steps: int, repeats: int) -> dict[str, float]:
@@ -120,10 +120,10 @@ def minutes_to_level(steps: float, steps_per_epoch: int, epoch_seconds: float) -
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--env-id", default="FetchPickAndPlace-v4")
-    parser.add_argument("--epochs", type=int, default=3, help="epochs to train; the last one is timed")
+    parser.add_argument("--epochs", type=int, default=4, help="epochs to train; all but the first are timed")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--physics-steps", type=int, default=2000)
-    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--summary", type=Path, default=None,
                         help="a sweep summary.json with the preset's steps to 0.9 (default: the shipped recipes')")
     parser.add_argument("--target-minutes", type=float, default=10.0)
@@ -131,7 +131,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.epochs < 2:
         parser.error("--epochs must be 2 or more: the first epoch warms up")
-    split, cfg = timed_epochs(args.env_id, args.epochs, args.seed)
+    splits, cfg = timed_epochs(args.env_id, args.epochs, args.seed)
+    split = {part: statistics.median(s[part] for s in splits) for part in splits[0]}
     floor = floor_seconds(args.env_id, cfg, args.physics_steps, args.repeats)
     summary_path = args.summary or Path(__file__).resolve().parents[1] / "assets" / "recipes" / args.env_id / "summary.json"
     default = json.loads(summary_path.read_text())["variants"]["default"]
@@ -143,6 +144,7 @@ def main(argv: list[str] | None = None) -> int:
         "config": {"workers": cfg.workers, "episodes_per_cycle": cfg.episodes_per_cycle, "cycles": cfg.cycles,
                    "n_batches": cfg.n_batches, "batch_size": cfg.batch_size, "hidden_sizes": list(cfg.hidden_sizes)},
         "epoch_seconds": split,
+        "epoch_totals": [s["total"] for s in splits],
         "epoch_shares": {part: split[part] / split["total"] for part in (*PARTS, "rest")},
         "floor_seconds": {**floor, "epoch": floor_epoch},
         "epoch_over_floor": split["total"] / floor_epoch,

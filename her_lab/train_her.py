@@ -274,7 +274,7 @@ def _restore(run_dir: Path, env_id: str, cfg: HERConfig, seed: int, agent: GoalA
     metrics = list(ckpt["metrics"])
     progress = ckpt["progress"]
     start_epoch = int(progress["epoch"])
-    state_path = run_dir / progress.get("resume_state", "resume_state.pt")  # (the name before v0.2)
+    state_path = run_dir / progress.get("resume_state", "resume_state.pt")  # (older runs name it so)
     state = torch.load(state_path, map_location="cpu", weights_only=False) if state_path.exists() else None
     if state is not None and int(state["epoch"]) == start_epoch:
         buffer.load_state_dict(state["buffer"])

@@ -43,8 +43,9 @@ def test_epoch_floor_smoke(tmp_path):
                "--repeats", "1", "--out", str(out))
     assert proc.returncode == 0, proc.stderr
     data = json.loads(out.read_text())
-    split = data["epoch_seconds"]
+    split = data["epoch_seconds"]  # (one timed epoch: its medians are its own numbers)
     assert split["total"] == pytest.approx(sum(v for k, v in split.items() if k != "total"))
+    assert data["epoch_totals"] == [split["total"]]
     assert min(split[k] for k in ("collection", "learning", "evaluation")) > 0
     floor = data["floor_seconds"]
     assert floor["updates"] == 10 * 40 and floor["train_env_steps"] == 10 * 2 * 50  # the Reach preset's epoch
