@@ -530,8 +530,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except TrainingInterrupted as stop:
         print(f"her-lab {args.command}: {stop}", file=sys.stderr)
         return 130
-    except KeyboardInterrupt:
-        print("interrupted; any checkpoint written before is intact", file=sys.stderr)
+    except KeyboardInterrupt as stop:
+        print(f"her-lab {args.command}: {stop}" if str(stop) else "interrupted; any checkpoint written before is intact",
+              file=sys.stderr)
         return 130
 
 

@@ -11,7 +11,7 @@ import sys
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
-from her_lab.experiment.jobs import Job, run_job, run_job_in_process
+from her_lab.experiment.jobs import Job, finished, run_job, run_job_in_process
 from her_lab.experiment.variants import ExperimentError
 
 BACKENDS = ("ray", "serial", "in-process")
@@ -99,30 +99,77 @@ def check_reachable(address: str, timeout: float = 5.0) -> None:
                               "with `ray start --head`, or leave --address out for a local Ray") from None
 
 
+NODE_RETRIES = 3
+"""How often a run whose node was lost starts again (on a cluster), from its last epoch."""
+
+
 def run_on_ray(jobs: Sequence[Job], address: str | None = None, cpus_per_run: int = 1,
                progress: bool = True) -> list[dict[str, Any]]:
-    """Every job as a Ray task needing ``cpus_per_run`` CPUs; results in completion order."""
+    """Every job as a Ray task needing ``cpus_per_run`` CPUs; results in completion order.
+
+    On a cluster (``address``) runs are staged (``cluster.run_job_on_node``): each trains in a
+    scratch folder of its node and its files reach the run directory on this machine through
+    a ``RunStore`` actor here, so the nodes need no shared disk; a run whose node is lost
+    starts again elsewhere from its last epoch (up to ``NODE_RETRIES`` times). A run that
+    fails for its own reasons fails once. Ctrl+C cancels the runs; each resumes from its last
+    epoch when the sweep is run again."""
     from tqdm import tqdm
+
+    from her_lab.experiment.cluster import RunStore, progress_line, run_job_on_node
 
     ray = connect_ray(address)
     try:
-        # max_calls=1: every run in a fresh worker process, which imports her_lab as it is then
-        task = ray.remote(num_cpus=cpus_per_run, max_retries=0, max_calls=1)(run_job)
-        pending = {task.remote(job): job for job in jobs}
+        from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
+
+        driver_node = ray.get_runtime_context().get_node_id()
+        here = NodeAffinitySchedulingStrategy(driver_node, soft=False)
+        if address:
+            alive = sum(1 for node in ray.nodes() if node["Alive"])
+            print(f"sweep: Ray cluster at {address}: {alive} nodes, {ray.cluster_resources().get('CPU', 0):g} CPUs; "
+                  f"each run works on its node and sends its files here (driver node {driver_node})", flush=True)
+        store = ray.remote(num_cpus=0)(RunStore).options(scheduling_strategy=here).remote()
+        # max_calls=1: every run in a fresh worker process, which imports her_lab as it is then;
+        # max_retries counts lost workers and nodes only (a run's own errors are its result)
+        task = ray.remote(num_cpus=cpus_per_run, max_retries=NODE_RETRIES if address else 0,
+                          max_calls=1)(run_job_on_node)
         results: list[dict[str, Any]] = []
         with tqdm(total=len(jobs), desc="sweep", unit="run", disable=not progress, file=sys.stdout) as bar:
-            while pending:
-                ready, _ = ray.wait(list(pending), num_returns=1)
-                job = pending.pop(ready[0])
-                try:
-                    result = ray.get(ready[0])
-                except Exception as err:  # (a worker that died, say): the other runs go on
-                    result = {"name": job.name, "ok": False, "error": f"{type(err).__name__}: {err}"}
-                results.append(result)
-                _report(results, len(jobs), bar, progress)
+            for job in jobs:  # (finished before: nothing to send anywhere)
+                done = finished(job)
+                if done is not None:
+                    results.append({"name": job.name, "ok": True, "final_success": done.get("success_rate"),
+                                    "skipped": True})
+                    _report(results, len(jobs), bar, progress)
+            pending = {task.remote(job, store, bool(address)): job for job in jobs if finished(job) is None}
+            try:
+                while pending:
+                    ready, _ = ray.wait(list(pending), num_returns=1, timeout=2.0)
+                    if not ready:
+                        bar.set_postfix_str(progress_line(ray.get(store.status.remote()), len(jobs), len(results)))
+                        continue
+                    job = pending.pop(ready[0])
+                    try:
+                        result = ray.get(ready[0])
+                    except Exception as err:  # (a worker that died, say): the other runs go on
+                        result = {"name": job.name, "ok": False, "error": f"{type(err).__name__}: {err}"}
+                    results.append(result)
+                    _report(results, len(jobs), bar, progress)
+            except KeyboardInterrupt:
+                for ref in pending:
+                    ray.cancel(ref, force=True)
+                raise SweepStopped(len(pending)) from None
         return results
     finally:
         ray.shutdown()
 
 
-__all__ = ["BACKENDS", "check_reachable", "connect_ray", "describe", "run_jobs", "run_on_ray"]
+class SweepStopped(KeyboardInterrupt):
+    """Ctrl+C during a sweep: the runs were stopped, each resumable from its last epoch."""
+
+    def __init__(self, stopped: int):
+        super().__init__(f"stopped {stopped} run{'s' * (stopped != 1)}; each continues from its last epoch "
+                         "when the same `her-lab sweep` command runs again")
+
+
+__all__ = ["BACKENDS", "NODE_RETRIES", "SweepStopped", "check_reachable", "connect_ray", "describe", "run_jobs",
+           "run_on_ray"]

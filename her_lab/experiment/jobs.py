@@ -153,11 +153,24 @@ def run_job(job: Job) -> dict[str, Any]:
         log.write(" ".join(cmd) + "\n")
         log.flush()
         code = subprocess.run([sys.executable, "-m", "her_lab.cli", *cmd[1:]], stdout=log, stderr=subprocess.STDOUT,
-                              env=env).returncode
+                              env=env, preexec_fn=_die_with_parent_hook()).returncode
     if code != 0:
         tail = (job.run_dir / TRAIN_LOG).read_text().strip().splitlines()[-1:]
         return {"name": job.name, "ok": False, "error": f"exit {code}: {' '.join(tail)}"}
     return _scored(job)
+
+
+def _die_with_parent_hook() -> Any:
+    """(Linux) A function for the child to call between fork and exec: SIGKILL when the process
+    that started the run dies, so a run whose Ray worker or node was lost stops instead of
+    training on unseen. Looked up here, in the parent: the child only calls it."""
+    if sys.platform != "linux":
+        return None
+    import ctypes
+    import signal
+
+    prctl, kill = ctypes.CDLL(None, use_errno=True).prctl, int(signal.SIGKILL)
+    return lambda: prctl(1, kill)  # PR_SET_PDEATHSIG
 
 
 def run_job_in_process(job: Job, sampler: Any = None, progress: bool = False) -> dict[str, Any]:

@@ -1,0 +1,187 @@
+"""`her-lab sweep --address` on a real multi-node Ray cluster (a head and two worker nodes on this
+machine, each worker with its own scratch folder): runs spread over the nodes, their files on the
+driver, and a worker node lost mid-run without losing more than the epoch in progress."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import threading
+from pathlib import Path
+
+import pytest
+
+from her_lab import runs
+from her_lab.experiment.cluster import NODES, Mirror, RunStore, progress_line
+from tests.helpers import wait_for
+
+ROOT = Path(__file__).resolve().parents[1]
+SMALL = ["--", "--set", "cycles=3", "--set", "episodes_per_cycle=2", "--set", "n_batches=5", "--set", "batch_size=64",
+         "--set", "test_episodes=2"]
+
+
+# --------------------------------------------------------------------------- the parts
+def test_the_mirror_sends_resume_states_before_the_checkpoint_and_deletes_last(tmp_path):
+    local = tmp_path / "run"
+    local.mkdir()
+    sent: list[tuple[str, str]] = []
+    mirror = Mirror(local, lambda name, data: sent.append(("put", name)), lambda name: sent.append(("remove", name)))
+    for name in ("metrics.csv", runs.CHECKPOINT, "resume_state-0001.pt", "train.log"):
+        (local / name).write_text(name)
+    (local / "metrics.csv.tmp").write_text("half written")
+    assert mirror.sync() == 4
+    assert sent == [("put", "resume_state-0001.pt"), ("put", runs.CHECKPOINT), ("put", "metrics.csv"),
+                    ("put", "train.log")]
+    sent.clear()
+    assert mirror.sync() == 0 and sent == []  # nothing changed: nothing sent
+    (local / "resume_state-0002.pt").write_text("epoch 2")
+    (local / runs.CHECKPOINT).write_text("epoch 2, names resume_state-0002.pt")
+    (local / "resume_state-0001.pt").unlink()
+    mirror.sync()
+    assert sent == [("put", "resume_state-0002.pt"), ("put", runs.CHECKPOINT), ("remove", "resume_state-0001.pt")]
+
+
+def test_the_store_writes_the_run_directory_and_records_each_node(tmp_path):
+    store, run_dir = RunStore(), tmp_path / "out" / "default-seed0"
+    assert store.files(str(run_dir)) == {}
+    store.put(str(run_dir), "metrics.csv", b"epoch\n1\n")
+    store.started(str(run_dir), "node-a" * 4, "host")
+    store.started(str(run_dir), "node-b" * 4, "host")  # (started again elsewhere)
+    assert store.files(str(run_dir)) == {"metrics.csv": b"epoch\n1\n"}  # nodes.json stays on the driver
+    assert [n["node_id"] for n in json.loads((run_dir / NODES).read_text())] == ["node-a" * 4, "node-b" * 4]
+    store.remove(str(run_dir), "metrics.csv")
+    assert not (run_dir / "metrics.csv").exists()
+    store.ended(str(run_dir), ok=True)
+    assert store.status() == {"default-seed0": {"status": "done", "node_id": "node-b" * 4}}
+
+
+def test_the_progress_line_says_which_runs_run_where():
+    state = {"a-seed0": {"status": "running", "node_id": "abcdef123"}, "a-seed1": {"status": "failed"},
+             "a-seed2": {"status": "done"}}
+    assert progress_line(state, total=5, ended=2) == "1 running (a-seed0 on abcdef), 2 queued, 1 done, 1 failed"
+
+
+# --------------------------------------------------------------------------- a real cluster
+@pytest.fixture
+def cluster(tmp_path):
+    """A head (no CPUs: it runs no training) and two worker nodes of one CPU each."""
+    ray_utils = pytest.importorskip("ray.cluster_utils")
+    os.environ["HER_LAB_SCRATCH"] = str(tmp_path / "scratch")  # (the nodes inherit it; each keeps its own folder)
+    c = ray_utils.Cluster(initialize_head=True, head_node_args={"num_cpus": 0})
+    workers = [c.add_node(num_cpus=1) for _ in range(2)]
+    c.wait_for_nodes()
+    try:
+        yield c, workers
+    finally:
+        c.shutdown()
+        os.environ.pop("HER_LAB_SCRATCH", None)
+
+
+def _sweep(out: Path, epochs: int, *where: str) -> list[str]:
+    return [sys.executable, "-m", "her_lab.cli", "sweep", "FetchReach-v4", "--variants", "default", "--seeds", "0", "1",
+            "--epochs", str(epochs), "--out", str(out), "--eval-episodes", "2", "--no-progress", *where, *SMALL]
+
+
+def _nodes(run_dir: Path) -> list[str]:
+    return [n["node_id"] for n in json.loads((run_dir / NODES).read_text())]
+
+
+@pytest.mark.slow
+def test_a_sweep_spreads_over_the_nodes_and_a_lost_node_loses_at_most_an_epoch(cluster, tmp_path):
+    c, workers = cluster
+    worker_ids = {w.node_id for w in workers}
+
+    # 1. Runs on both worker nodes, every file on the driver, nothing left in the nodes' scratch.
+    out = tmp_path / "spread"
+    done = subprocess.run(_sweep(out, 2, "--address", c.address), capture_output=True, text=True, timeout=600, cwd=ROOT)
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert "2 CPUs; each run works on its node" in done.stdout
+    ran_on = [_nodes(out / f"default-seed{s}") for s in (0, 1)]
+    assert all(len(n) == 1 for n in ran_on) and {n[0] for n in ran_on} == worker_ids
+    for s in (0, 1):
+        run_dir = out / f"default-seed{s}"
+        assert {runs.CONFIG, runs.METRICS, runs.CHECKPOINT, runs.CURVE, "train.log", "final_eval.json"} <= {
+            p.name for p in run_dir.iterdir()}
+        assert [r["epoch"] for r in runs.read_metrics(run_dir / runs.METRICS)] == [1.0, 2.0]
+    assert json.loads((out / "summary.json").read_text())["failed"] == {}
+    assert not [p for p in (tmp_path / "scratch").rglob("*") if p.is_file()]
+
+    # 2. The same grid, longer; the worker node of one run is killed once that run's first
+    # epoch has reached the driver. The run starts again on the other node from its last epoch.
+    out = tmp_path / "lost"
+    proc = subprocess.Popen(_sweep(out, 8, "--address", c.address), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            cwd=ROOT)
+    lines: list[str] = []
+    reader = threading.Thread(target=lambda: lines.extend(proc.stdout), daemon=True)
+    reader.start()
+    try:
+        assert wait_for(lambda: any("driver node" in line for line in lines), timeout=120), "".join(lines)
+        driver = next(line for line in lines if "driver node" in line).rsplit("driver node ", 1)[1].strip(" )\n")
+
+        def victim() -> Path | None:  # a run on a worker node that is not the driver's, one epoch on the driver
+            for run_dir in out.glob("default-seed*"):
+                try:
+                    node = _nodes(run_dir)[-1]
+                    rows = runs.read_metrics(run_dir / runs.METRICS)
+                except (OSError, ValueError):
+                    continue
+                if node != driver and node in worker_ids and 1 <= len(rows) < 8:
+                    return run_dir
+            return None
+
+        assert wait_for(lambda: victim() is not None, timeout=300, interval=0.2), "".join(lines)
+        killed = victim()
+        node = _nodes(killed)[-1]
+        c.remove_node(next(w for w in workers if w.node_id == node), allow_graceful=False)
+        proc.wait(timeout=600)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        reader.join(timeout=10)
+    log = "".join(lines)
+    assert proc.returncode == 0, log
+    assert _nodes(killed)[0] == node and len(_nodes(killed)) == 2 and _nodes(killed)[1] != node, log
+    assert any(line.endswith("--resume") for line in (killed / "train.log").read_text().splitlines())
+    rows = runs.read_metrics(killed / runs.METRICS)
+    assert [r["epoch"] for r in rows] == [float(e) for e in range(1, 9)]  # each epoch once
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["failed"] == {} and summary["variants"]["default"]["seeds"] == [0, 1]
+
+    # 3. The resumed run equals a run never interrupted (same command and seed, this machine).
+    clean = tmp_path / "clean"
+    again = subprocess.run(_sweep(clean, 8, "--backend", "serial"), capture_output=True, text=True, timeout=600,
+                           cwd=ROOT)
+    assert again.returncode == 0, again.stdout + again.stderr
+    reference = runs.read_metrics(clean / killed.name / runs.METRICS)
+    for got, want in zip(rows, reference, strict=True):
+        assert {k: v for k, v in got.items() if k != "wall_time"} == {k: v for k, v in want.items() if k != "wall_time"}
+    assert summary["variants"]["default"]["final_success"] == json.loads(
+        (clean / "summary.json").read_text())["variants"]["default"]["final_success"]
+
+
+@pytest.mark.slow
+def test_ctrl_c_stops_the_sweep_and_every_run_resumes(tmp_path):
+    """SIGINT to the sweep (a local Ray): exit 130 saying how to go on; the same command then
+    resumes each stopped run from its last epoch."""
+    import signal
+
+    out = tmp_path / "grid"
+    proc = subprocess.Popen(_sweep(out, 6), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
+    try:
+        assert wait_for(lambda: any(out.glob("*/" + runs.CHECKPOINT)), timeout=300, interval=0.2), "no run checkpointed"
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, err
+    assert "each continues from its last epoch when the same `her-lab sweep` command runs again" in err
+    stopped = [d for d in out.glob("default-seed*") if (d / runs.CHECKPOINT).exists()]
+    assert stopped and not (out / "summary.json").exists()
+    done = subprocess.run(_sweep(out, 6), capture_output=True, text=True, timeout=600, cwd=ROOT)
+    assert done.returncode == 0, done.stdout + done.stderr
+    for run_dir in stopped:
+        assert any(line.endswith("--resume") for line in (run_dir / "train.log").read_text().splitlines())
+        assert [r["epoch"] for r in runs.read_metrics(run_dir / runs.METRICS)] == [float(e) for e in range(1, 7)]
