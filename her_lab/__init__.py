@@ -18,14 +18,18 @@ One vocabulary for an episode of T steps, in the buffers, relabelling, recording
 and the viewer (gymnasium's dict keys ``observation``/``achieved_goal``/``desired_goal`` appear
 only where an env's observation is read):
 
-* ``obs`` s_0..s_T, ``ag`` the achieved goals ag_0..ag_T, ``g`` the desired goal (per step or per
-  episode), ``act`` a_0..a_{T-1} (the policy's; MuJoCo's actuator state is ``mj_act``),
-  ``reward`` r_t = r(ag_{t+1}, g), ``success`` per step, ``q_value`` Q(s_t || g, a_t);
+* ``obs`` s_0..s_T, ``ag`` the achieved goals ag_0..ag_T, ``g`` the desired goal: one per
+  transition (T) in the buffers and collected episodes, one per state (T+1) in a ``Recording``,
+  one per episode in ``goal_clouds.StoredEpisodes``; ``act`` a_0..a_{T-1} (the policy's; MuJoCo's
+  actuator state is ``mj_act``), ``reward`` r_t = r(ag_{t+1}, g), ``success`` per step (a
+  recording's info["is_success"]), ``q_value`` Q(s_t || g, a_t). As arrays these are data; an
+  agent's ``act(obs, goal)`` and ``q_value(obs, goal)`` are the methods that compute them;
 * a transition's ``next_obs`` and ``next_ag``, and ``goal``: the goal it is trained or acted
   with, g or a hindsight goal g';
-* ``success_at_end``: a recorded episode's success at its last step; ``final_success`` (the
-  sweeps' summaries): the final agent's success rate on the test goals; ``test_success``: the
-  rate of the tests after an epoch (``test_successes`` of ``test_episodes``).
+* ``success_at_end``: an episode's success at its last step; ``success_rate``: its mean over
+  test episodes (``her-lab eval``, final_eval.json); ``test_success``: the rate of the tests
+  after an epoch (``test_successes`` of ``test_episodes``); ``final_success`` (the sweeps'
+  summaries): each seed's final agent's ``success_rate`` on the test goals.
 """
 
 import os as _os

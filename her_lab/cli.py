@@ -126,8 +126,8 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--out", type=Path, required=True, help="a folder: one run directory per (variant, seed)")
     sw.add_argument("--backend", choices=("ray", "serial"), default="ray",
                     help="ray: runs side by side as Ray tasks (default); serial: one after another, without Ray")
-    sw.add_argument("--address", default=None, help="an existing Ray cluster (HOST:PORT, ray://HOST:PORT or auto); "
-                                                    "default: a local Ray, one run per core")
+    sw.add_argument("--address", default=None, help="an existing Ray cluster (HOST:PORT or auto), the sweep run on one "
+                                                    "of its nodes; default: a local Ray, one run per core")
     sw.add_argument("--cpus-per-run", type=_positive, default=1, help="env processes and torch threads of each run")
     sw.add_argument("--eval-episodes", type=_positive, default=100, help="test episodes of each final agent")
     sw.add_argument("--no-progress", action="store_true", help="one line per finished run instead of a bar")
@@ -531,7 +531,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"her-lab {args.command}: {stop}", file=sys.stderr)
         return 130
     except KeyboardInterrupt as stop:
-        print(f"her-lab {args.command}: {stop}" if str(stop) else "interrupted; any checkpoint written before is intact",
+        print(f"her-lab {args.command}: {stop or 'interrupted; any checkpoint written before is intact'}",
               file=sys.stderr)
         return 130
 

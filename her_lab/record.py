@@ -30,10 +30,10 @@ FORMAT_VERSION = 3
 # Older recordings still load: version 1 named the MuJoCo actuator activation ``act`` (now
 # ``mj_act``); versions 1 and 2 spelled the episode's arrays as gymnasium does (``achieved_goal``,
 # ``desired_goal``), with plural ``actions``, ``rewards`` and ``q_values``.
-_READABLE_VERSIONS = (1, 2, 3)
 _EPISODE_NAMES_BEFORE_V3 = {"achieved_goal": "ag", "desired_goal": "g", "actions": "act", "rewards": "reward",
                             "q_values": "q_value"}
-_RENAMED = {1: {"act": "mj_act", **_EPISODE_NAMES_BEFORE_V3}, 2: _EPISODE_NAMES_BEFORE_V3, 3: {}}
+_RENAMED = {1: {"act": "mj_act", **_EPISODE_NAMES_BEFORE_V3}, 2: _EPISODE_NAMES_BEFORE_V3, FORMAT_VERSION: {}}
+_READABLE_VERSIONS = tuple(_RENAMED)
 
 Policy = Callable[[np.ndarray, np.ndarray], np.ndarray]
 """(obs (B, obs_dim), goal (B, goal_dim)) -> actions (B, act_dim)."""

@@ -178,13 +178,14 @@ def atomic_torch_save(obj: Any, path: Path) -> None:
         torch.save(obj, f)
 
 
-def file_signature(path: Path) -> tuple[int, int] | None:
-    """(mtime in ns, size) of ``path``, None if it is absent: changes when the file is replaced."""
+def file_signature(path: Path) -> tuple[int, int, int] | None:
+    """(inode, mtime in ns, size) of ``path``, None if it is absent: changes when the file is
+    written or replaced (``atomic_file``'s rename always brings a new inode)."""
     try:
         st = Path(path).stat()
     except OSError:
         return None
-    return st.st_mtime_ns, st.st_size
+    return st.st_ino, st.st_mtime_ns, st.st_size
 
 
 def atomic_write_text(text: str, path: Path) -> None:

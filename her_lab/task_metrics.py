@@ -38,7 +38,7 @@ def in_the_air(goals: np.ndarray, rest_height: float | None) -> np.ndarray:
 
 def success_by_goal_height(goals: np.ndarray, success: np.ndarray, rest_height: float | None) -> dict[str, Any]:
     """Success on the goals in the air (``in_the_air``: a grip and a lift are needed) and on the
-    others, apart, from each episode's desired goal (E, goal_dim) and final success (E,): an
+    others, apart, from each episode's desired goal (E, goal_dim) and success at its end (E,): an
     agent that only pushes can score at most the share of the others."""
     if rest_height is None:
         raise ValueError("success by goal height needs the object's rest height (envs.object_rest_height); "

@@ -117,10 +117,10 @@ def train_her(
                                    rest_height)
                 _check_finite(result.losses[-1], f"the update of epoch {epoch + 1}, cycle {cycle + 1}")
                 losses += result.losses
-                train_success += result.success
+                train_success += result.success_at_end
                 moved += result.achieved_moved
                 lifted += result.achieved_lifted
-                env_steps += len(result.success) * T
+                env_steps += len(result.success_at_end) * T
                 bar.update(1)
                 runs.raise_pending_ctrl_c()
                 if cycle % 5 == 4 or cycle == cfg.cycles - 1:
@@ -173,12 +173,13 @@ def train_her(
 class CycleResult:
     """What one cycle did: each update's losses (with ``reached_share``, the share of its
     minibatch whose reward says "goal reached", and ``air_reached_share``, the share that
-    says so for a goal in the air), and per new episode its success, whether its achieved
-    goal moved ``MOVED_METRES`` or more and whether it was ever in the air (``task_metrics.in_the_air``;
-    an episode that starts with the block grasped counts, its first steps are in the air)."""
+    says so for a goal in the air), and per new episode its success at its end, whether its
+    achieved goal moved ``MOVED_METRES`` or more and whether it was ever in the air
+    (``task_metrics.in_the_air``; an episode that starts with the block grasped counts, its
+    first steps are in the air)."""
 
     losses: list[dict[str, float]]
-    success: list[float]
+    success_at_end: list[float]
     achieved_moved: list[bool]
     achieved_lifted: list[bool]
 

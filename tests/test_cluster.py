@@ -5,7 +5,6 @@ driver, and a worker node lost mid-run without losing more than the epoch in pro
 from __future__ import annotations
 
 import json
-import os
 import subprocess
 import sys
 import threading
@@ -31,16 +30,41 @@ def test_the_mirror_sends_resume_states_before_the_checkpoint_and_deletes_last(t
     for name in ("metrics.csv", runs.CHECKPOINT, "resume_state-0001.pt", "train.log"):
         (local / name).write_text(name)
     (local / "metrics.csv.tmp").write_text("half written")
-    assert mirror.sync() == 4
+    assert mirror.sync()
     assert sent == [("put", "resume_state-0001.pt"), ("put", runs.CHECKPOINT), ("put", "metrics.csv"),
                     ("put", "train.log")]
     sent.clear()
-    assert mirror.sync() == 0 and sent == []  # nothing changed: nothing sent
+    assert mirror.sync() and sent == []  # nothing changed: nothing sent
     (local / "resume_state-0002.pt").write_text("epoch 2")
     (local / runs.CHECKPOINT).write_text("epoch 2, names resume_state-0002.pt")
     (local / "resume_state-0001.pt").unlink()
     mirror.sync()
     assert sent == [("put", "resume_state-0002.pt"), ("put", runs.CHECKPOINT), ("remove", "resume_state-0001.pt")]
+
+
+def test_a_mirror_pass_stops_when_training_writes_the_next_epoch_under_it(tmp_path):
+    """The listing saw epoch 1; while the resume state is sent, training writes epoch 2 (a new
+    resume state, the checkpoint naming it, the old state deleted). The pass must not send
+    checkpoint 2 without resume state 2, nor delete resume state 1: the driver keeps epoch 1
+    whole, and the next pass brings epoch 2 whole."""
+    local = tmp_path / "run"
+    local.mkdir()
+    (local / "resume_state-0001.pt").write_text("state 1")
+    (local / runs.CHECKPOINT).write_text("checkpoint 1")
+    driver: dict[str, str] = {}
+
+    def put(name: str, data: bytes) -> None:
+        driver[name] = data.decode()
+        if name == "resume_state-0001.pt" and not (local / "resume_state-0002.pt").exists():  # epoch 2 lands now
+            (local / "resume_state-0002.pt").write_text("state 2")
+            runs.atomic_write_text("checkpoint 2", local / runs.CHECKPOINT)
+            (local / "resume_state-0001.pt").unlink()
+
+    mirror = Mirror(local, put, lambda name: driver.pop(name))
+    assert not mirror.sync()
+    assert driver == {"resume_state-0001.pt": "state 1"}  # (checkpoint 2 read, but not sent)
+    assert mirror.sync()
+    assert driver == {"resume_state-0002.pt": "state 2", runs.CHECKPOINT: "checkpoint 2"}
 
 
 def test_the_store_writes_the_run_directory_and_records_each_node(tmp_path):
@@ -58,17 +82,28 @@ def test_the_store_writes_the_run_directory_and_records_each_node(tmp_path):
 
 
 def test_the_progress_line_says_which_runs_run_where():
-    state = {"a-seed0": {"status": "running", "node_id": "abcdef123"}, "a-seed1": {"status": "failed"},
+    state = {"a-seed0": {"status": "running", "node_id": "abcdef123"}, "a-seed1": {"status": "running", "node_id": "x"},
              "a-seed2": {"status": "done"}}
-    assert progress_line(state, total=5, ended=2) == "1 running (a-seed0 on abcdef), 2 queued, 1 done, 1 failed"
+    results = [{"name": "a-seed1", "ok": False}, {"name": "a-seed2", "ok": True}]  # a-seed1's task raised
+    assert progress_line(state, results, total=5) == "1 running (a-seed0 on abcdef), 2 queued, 1 done, 1 failed"
+
+
+def test_a_ray_client_address_is_refused_before_anything_runs(tmp_path):
+    from her_lab.experiment import ExperimentError, plan
+    from her_lab.experiment.backends import run_on_ray
+
+    jobs = plan("FetchReach-v4", ["default"], [0], tmp_path / "out")
+    with pytest.raises(ExperimentError, match="run the sweep on a node of the cluster"):
+        run_on_ray(jobs, address="ray://127.0.0.1:10001")
+    assert not (tmp_path / "out").exists()
 
 
 # --------------------------------------------------------------------------- a real cluster
 @pytest.fixture
-def cluster(tmp_path):
+def cluster(tmp_path, monkeypatch):
     """A head (no CPUs: it runs no training) and two worker nodes of one CPU each."""
     ray_utils = pytest.importorskip("ray.cluster_utils")
-    os.environ["HER_LAB_SCRATCH"] = str(tmp_path / "scratch")  # (the nodes inherit it; each keeps its own folder)
+    monkeypatch.setenv("HER_LAB_SCRATCH", str(tmp_path / "scratch"))  # (the nodes inherit it; one folder per node)
     c = ray_utils.Cluster(initialize_head=True, head_node_args={"num_cpus": 0})
     workers = [c.add_node(num_cpus=1) for _ in range(2)]
     c.wait_for_nodes()
@@ -76,7 +111,6 @@ def cluster(tmp_path):
         yield c, workers
     finally:
         c.shutdown()
-        os.environ.pop("HER_LAB_SCRATCH", None)
 
 
 def _sweep(out: Path, epochs: int, *where: str) -> list[str]:
@@ -143,7 +177,11 @@ def test_a_sweep_spreads_over_the_nodes_and_a_lost_node_loses_at_most_an_epoch(c
     log = "".join(lines)
     assert proc.returncode == 0, log
     assert _nodes(killed)[0] == node and len(_nodes(killed)) == 2 and _nodes(killed)[1] != node, log
-    assert any(line.endswith("--resume") for line in (killed / "train.log").read_text().splitlines())
+    train_log = (killed / "train.log").read_text()
+    assert any(line.endswith("--resume") for line in train_log.splitlines())
+    assert "no replay buffer state" not in train_log  # resumed with its buffer, not only its weights
+    assert str(tmp_path / "scratch") not in train_log + (killed / runs.CONFIG).read_text()  # the driver's path
+    assert str(killed) in (killed / runs.CONFIG).read_text()
     rows = runs.read_metrics(killed / runs.METRICS)
     assert [r["epoch"] for r in rows] == [float(e) for e in range(1, 9)]  # each epoch once
     summary = json.loads((out / "summary.json").read_text())
@@ -177,7 +215,7 @@ def test_ctrl_c_stops_the_sweep_and_every_run_resumes(tmp_path):
         if proc.poll() is None:
             proc.kill()
     assert proc.returncode == 130, err
-    assert "each continues from its last epoch when the same `her-lab sweep` command runs again" in err
+    assert "each continues from its last epoch in --out when the same `her-lab sweep` command runs again" in err
     stopped = [d for d in out.glob("default-seed*") if (d / runs.CHECKPOINT).exists()]
     assert stopped and not (out / "summary.json").exists()
     done = subprocess.run(_sweep(out, 6), capture_output=True, text=True, timeout=600, cwd=ROOT)

@@ -211,7 +211,7 @@ def test_agent_policy_records_q_and_callbacks_work(rec: Recording) -> None:
     q = cbs.q_landscape(rec.obs[0, 0], goals)
     np.testing.assert_allclose(q, -np.linalg.norm(rec.obs[0, 0, 3:6] - goals, axis=1), rtol=1e-6)
     what_if = cbs.what_if(0, 45, rec.g[0, 0] + 0.05)
-    assert what_if.grip_pos.shape == (6, 3) and isinstance(what_if.success, bool)
+    assert what_if.grip_pos.shape == (6, 3) and isinstance(what_if.success_at_end, bool)
 
 
 def test_zero_policy_on_reach_has_no_object() -> None:

@@ -104,7 +104,7 @@ def _camera_pair(a: Recording, b: Recording, episode: int, step: int, path: Path
         for ax, side, name, rec in zip(axes, "AB", COMPARE_LABELS, (a, b)):
             restore_state(env, rec, episode, step)
             ax.imshow(cam.render(env.unwrapped.data))
-            outcome = "success" if rec.final_success[episode] else "failure"
+            outcome = "success" if rec.success_at_end[episode] else "failure"
             ax.set_title(f"{side}: {name}, episode {episode} ({outcome}), step {step}", fontsize=10)
             ax.axis("off")
         fig.savefig(path)

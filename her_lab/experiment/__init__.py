@@ -11,6 +11,9 @@
 - ``jobs``: a ``Job`` is one run (env, variant, seed, run directory, config); ``plan`` lays out
   a grid; ``run_job`` trains one with its `her-lab train` command and scores its final agent.
 - ``backends``: ``run_jobs`` runs a grid one after another, on Ray, or inside this process.
+- ``cluster``: on a Ray cluster whose nodes share no disk, each run in a scratch folder of its
+  node, its files sent to the driver's run directory as they change (a lost node costs at most
+  the epoch in progress).
 - ``summary``: statistics over seeds from the run directories, as a table and a plot.
 
 `her-lab sweep` (her_lab.sweep), benchmarks/ablation.py and the notebooks' ``course.run_variants``

@@ -5,6 +5,7 @@ started on one backend and finished on another."""
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import socket
 import sys
@@ -85,12 +86,12 @@ def connect_ray(address: str | None, num_cpus: int | None = None) -> Any:
 
 
 def check_reachable(address: str, timeout: float = 5.0) -> None:
-    """A host:port (or ray://host:port) must accept a TCP connection: Ray itself can wait minutes."""
+    """A host:port must accept a TCP connection: Ray itself can wait minutes."""
     if address == "auto":
         return  # (ray.init finds a local cluster or fails at once)
     host, _, port = address.removeprefix("ray://").rpartition(":")
     if not host or not port.isdigit():
-        raise ExperimentError(f"--address {address!r}: expected HOST:PORT (e.g. 127.0.0.1:6379), ray://HOST:PORT or auto")
+        raise ExperimentError(f"--address {address!r}: expected HOST:PORT (e.g. 127.0.0.1:6379) or auto")
     try:
         with socket.create_connection((host, int(port)), timeout=timeout):
             pass
@@ -100,23 +101,31 @@ def check_reachable(address: str, timeout: float = 5.0) -> None:
 
 
 NODE_RETRIES = 3
-"""How often a run whose node was lost starts again (on a cluster), from its last epoch."""
+"""How often a run whose Ray worker or node was lost (a crash, a preemption; not an error of the
+run's own) starts again on a cluster, from its last epoch on the driver."""
+CANCEL_GRACE_SECONDS = 15.0
+"""After Ctrl+C, how long the runs get to send their last epoch's files before they are killed."""
 
 
 def run_on_ray(jobs: Sequence[Job], address: str | None = None, cpus_per_run: int = 1,
                progress: bool = True) -> list[dict[str, Any]]:
     """Every job as a Ray task needing ``cpus_per_run`` CPUs; results in completion order.
 
-    On a cluster (``address``) runs are staged (``cluster.run_job_on_node``): each trains in a
-    scratch folder of its node and its files reach the run directory on this machine through
-    a ``RunStore`` actor here, so the nodes need no shared disk; a run whose node is lost
-    starts again elsewhere from its last epoch (up to ``NODE_RETRIES`` times). A run that
-    fails for its own reasons fails once. Ctrl+C cancels the runs; each resumes from its last
-    epoch when the sweep is run again."""
+    On a cluster (``address``, HOST:PORT or auto: the sweep runs on a node of the cluster) a run
+    on another node than this one is staged (``cluster.run_job_on_node``): it trains in a
+    scratch folder of its node and its files reach the run directory on this machine through a
+    ``RunStore`` actor here, so the nodes need no shared disk; a run whose worker or node is
+    lost starts again from its last epoch here (up to ``NODE_RETRIES`` times). A run that fails
+    for its own reasons fails once. Ctrl+C cancels the runs; each resumes from its last epoch
+    on this machine when the sweep is run again."""
     from tqdm import tqdm
 
     from her_lab.experiment.cluster import RunStore, progress_line, run_job_on_node
 
+    if address and address.startswith("ray://"):
+        raise ExperimentError(f"--address {address}: a Ray client's machine is not a node of the cluster, and "
+                              "the runs' files come to the driver's node; run the sweep on a node of the cluster "
+                              "with --address HOST:PORT (or auto)")
     ray = connect_ray(address)
     try:
         from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
@@ -134,18 +143,21 @@ def run_on_ray(jobs: Sequence[Job], address: str | None = None, cpus_per_run: in
                           max_calls=1)(run_job_on_node)
         results: list[dict[str, Any]] = []
         with tqdm(total=len(jobs), desc="sweep", unit="run", disable=not progress, file=sys.stdout) as bar:
-            for job in jobs:  # (finished before: nothing to send anywhere)
-                done = finished(job)
-                if done is not None:
-                    results.append({"name": job.name, "ok": True, "final_success": done.get("success_rate"),
-                                    "skipped": True})
-                    _report(results, len(jobs), bar, progress)
-            pending = {task.remote(job, store, bool(address)): job for job in jobs if finished(job) is None}
+            pending = {}
             try:
+                for job in jobs:
+                    done = finished(job)
+                    if done is not None:  # (finished before: nothing to send anywhere)
+                        results.append({"name": job.name, "ok": True, "final_success": done.get("success_rate"),
+                                        "skipped": True})
+                        _report(results, len(jobs), bar, progress)
+                    else:  # (absolute: a node's worker does not start where this process did)
+                        absolute = dataclasses.replace(job, run_dir=job.run_dir.resolve())
+                        pending[task.remote(absolute, store, driver_node if address else None)] = job
                 while pending:
                     ready, _ = ray.wait(list(pending), num_returns=1, timeout=2.0)
                     if not ready:
-                        bar.set_postfix_str(progress_line(ray.get(store.status.remote()), len(jobs), len(results)))
+                        bar.set_postfix_str(progress_line(ray.get(store.status.remote()), results, len(jobs)))
                         continue
                     job = pending.pop(ready[0])
                     try:
@@ -155,6 +167,9 @@ def run_on_ray(jobs: Sequence[Job], address: str | None = None, cpus_per_run: in
                     results.append(result)
                     _report(results, len(jobs), bar, progress)
             except KeyboardInterrupt:
+                for ref in pending:  # a KeyboardInterrupt in each run: it sends its last epoch's files
+                    ray.cancel(ref)
+                ray.wait(list(pending), num_returns=len(pending), timeout=CANCEL_GRACE_SECONDS)
                 for ref in pending:
                     ray.cancel(ref, force=True)
                 raise SweepStopped(len(pending)) from None
@@ -168,8 +183,8 @@ class SweepStopped(KeyboardInterrupt):
 
     def __init__(self, stopped: int):
         super().__init__(f"stopped {stopped} run{'s' * (stopped != 1)}; each continues from its last epoch "
-                         "when the same `her-lab sweep` command runs again")
+                         "in --out when the same `her-lab sweep` command runs again")
 
 
-__all__ = ["BACKENDS", "NODE_RETRIES", "SweepStopped", "check_reachable", "connect_ray", "describe", "run_jobs",
+__all__ = ["BACKENDS", "CANCEL_GRACE_SECONDS", "NODE_RETRIES", "SweepStopped", "check_reachable", "connect_ray", "describe", "run_jobs",
            "run_on_ray"]

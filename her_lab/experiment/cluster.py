@@ -1,19 +1,21 @@
 """Runs on the nodes of a Ray cluster that share no disk, their files on the driver.
 
-On a cluster (``her-lab sweep --address``) a run does not write into the driver's ``--out``:
-it trains in a scratch folder on the node that runs it (``scratch_dir``), and a ``Mirror``
-sends each file that changed to a ``RunStore``, a Ray actor on the driver's node that writes
-them into OUT/RUN/. A run that starts, or starts again after its node was lost, first fetches
-what the store holds, so ``her-lab train --resume`` continues from the last epoch that reached
-the driver. The resume state goes before the checkpoint that names it, and old files are
-deleted last, so whatever a lost node left behind is a consistent run directory.
+On a cluster (``her-lab sweep --address``) a run on a node other than the driver's does not
+write into the driver's ``--out``: it trains in a scratch folder of its node (``scratch_dir``),
+and a ``Mirror`` sends each file that changed to a ``RunStore``, a Ray actor on the driver's
+node that writes them into OUT/RUN/. A run that starts, or starts again after its node was
+lost, first fetches what the store holds, so ``her-lab train --resume`` continues from the last
+epoch that reached the driver. A pass of the mirror sends the resume state before the
+checkpoint that names it, gives up as soon as a file changes under it (an epoch being written)
+and deletes old files last, so what the driver holds is always a run directory that resumes.
 
-Each run records the nodes it ran on in OUT/RUN/nodes.json.
+Every run, on a cluster or not, records the nodes it ran on in OUT/RUN/nodes.json.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
 import os
 import shutil
@@ -29,7 +31,7 @@ from her_lab import runs
 from her_lab.experiment.jobs import Job, run_job
 
 NODES = "nodes.json"
-"""OUT/RUN/nodes.json: the nodes a run ran on (a run resumed after a lost node lists two)."""
+"""OUT/RUN/nodes.json: the Ray nodes a run ran on (a run resumed after a lost node lists two)."""
 SYNC_SECONDS = 2.0
 """How often a run's changed files are sent to the driver."""
 SCRATCH_ENV = "HER_LAB_SCRATCH"
@@ -38,7 +40,7 @@ SCRATCH_ENV = "HER_LAB_SCRATCH"
 
 def scratch_dir(node_id: str) -> Path:
     """This node's folder for the runs it trains: $HER_LAB_SCRATCH or the temp folder, then
-    her_lab-scratch/NODE (per node: nodes of one test machine keep apart)."""
+    her_lab-scratch/NODE (a folder per node, so that nodes sharing a machine never share one)."""
     return Path(os.environ.get(SCRATCH_ENV) or tempfile.gettempdir()) / "her_lab-scratch" / node_id[:16]
 
 
@@ -51,33 +53,37 @@ def _upload_order(name: str) -> tuple[int, str]:
 
 class Mirror:
     """Sends a local run directory's changes to the driver: ``put(name, bytes)`` for each file
-    new or changed since the last ``sync`` (half-written ``*.tmp`` files skipped), then
-    ``remove(name)`` for each file gone. ``known`` are the files the driver already has."""
+    new or changed since it was last sent (half-written ``*.tmp`` files skipped), resume states
+    first and the checkpoint next, then ``remove(name)`` for each file gone. ``known``: the
+    local files as they were when fetched from the driver (the driver has them already)."""
 
     def __init__(self, local: Path, put: Callable[[str, bytes], None], remove: Callable[[str], None],
-                 known: dict[str, tuple[int, int] | None] | None = None):
+                 known: dict[str, Any] | None = None):
         self.local, self.put, self.remove = Path(local), put, remove
-        self.seen = dict(known or {})
+        self.sent: dict[str, Any] = dict(known or {})
 
-    def _files(self) -> dict[str, tuple[int, int] | None]:
+    def _files(self) -> dict[str, Any]:
         return {p.name: runs.file_signature(p) for p in self.local.iterdir()
                 if p.is_file() and not p.name.endswith(".tmp")}
 
-    def sync(self) -> int:
-        """Send what changed; returns the number of files sent."""
-        now = self._files()
-        changed = sorted((name for name, sig in now.items() if self.seen.get(name) != sig), key=_upload_order)
+    def sync(self) -> bool:
+        """One pass; False if a file changed under it (training wrote the next epoch): it then
+        stops before sending anything newer or deleting anything, and the next pass goes on."""
+        listed = self._files()
+        changed = sorted((name for name, sig in listed.items() if self.sent.get(name) != sig), key=_upload_order)
         for name in changed:
             try:
                 data = (self.local / name).read_bytes()
-            except FileNotFoundError:  # (replaced or deleted since the listing: the next sync sees it)
-                now.pop(name)
-                continue
+            except FileNotFoundError:
+                return False
+            if runs.file_signature(self.local / name) != listed[name]:
+                return False  # (what was read may be newer than the resume state just sent)
             self.put(name, data)
-        for name in sorted(self.seen.keys() - now.keys()):
+            self.sent[name] = listed[name]
+        for name in sorted(self.sent.keys() - listed.keys()):
             self.remove(name)
-        self.seen = now
-        return len(changed)
+            del self.sent[name]
+        return True
 
 
 class RunStore:
@@ -121,33 +127,57 @@ class RunStore:
         return dict(self.state)
 
 
-def run_job_on_node(job: Job, store: Any, staged: bool, sync_seconds: float = SYNC_SECONDS) -> dict[str, Any]:
-    """``run_job`` on whichever node Ray chose (a Ray task), reporting to ``store``. ``staged``
-    (a cluster without a shared disk): in a scratch copy of the run directory, fetched from
-    ``store`` first and sent back to it as it changes; else in the run directory itself."""
+TEXT_WITH_PATHS = (runs.CONFIG, "train.log")
+"""Run files that name the run directory (the command): sent with the driver's path in them."""
+
+
+def run_job_on_node(job: Job, store: Any, driver_node: str | None, sync_seconds: float = SYNC_SECONDS
+                    ) -> dict[str, Any]:
+    """``run_job`` on whichever node Ray chose (a Ray task), reporting to ``store``. On a node
+    other than ``driver_node`` (a cluster; None: no cluster) it trains in a scratch copy of the
+    run directory, fetched from ``store`` first and sent back to it as it changes."""
     import ray
 
     node = ray.get_runtime_context().get_node_id()
     run_dir = str(job.run_dir)
-    if not staged:
-        ray.get(store.started.remote(run_dir, node, socket.gethostname()))
+    ray.get(store.started.remote(run_dir, node, socket.gethostname()))
+    if driver_node is None or node == driver_node:  # (the driver's disk is this node's)
         result = run_job(job)
         ray.get(store.ended.remote(run_dir, result["ok"]))
         return {**result, "node_id": node}
-    local = scratch_dir(node) / job.run_dir.parent.name / job.run_dir.name
+    # one folder per driver-side run directory: two sweeps' runs of the same name keep apart
+    local = scratch_dir(node) / hashlib.sha1(run_dir.encode()).hexdigest()[:12] / job.run_dir.name
+    try:
+        result = _staged(job, store, local, sync_seconds)
+    finally:
+        shutil.rmtree(local.parent, ignore_errors=True)
+    ray.get(store.ended.remote(run_dir, result["ok"]))
+    return {**result, "node_id": node}
+
+
+def _staged(job: Job, store: Any, local: Path, sync_seconds: float) -> dict[str, Any]:
+    import ray
+
+    run_dir = str(job.run_dir)
     shutil.rmtree(local, ignore_errors=True)  # (what a killed attempt left here is older than the store's)
     local.mkdir(parents=True)
     for name, data in ray.get(store.files.remote(run_dir)).items():
         (local / name).write_bytes(data)
-    ray.get(store.started.remote(run_dir, node, socket.gethostname()))
-    mirror = Mirror(local, lambda name, data: ray.get(store.put.remote(run_dir, name, data)),
-                    lambda name: ray.get(store.remove.remote(run_dir, name)),
+    here, there = str(local).encode(), run_dir.encode()
+
+    def put(name: str, data: bytes) -> None:
+        ray.get(store.put.remote(run_dir, name, data.replace(here, there) if name in TEXT_WITH_PATHS else data))
+
+    mirror = Mirror(local, put, lambda name: ray.get(store.remove.remote(run_dir, name)),
                     known={p.name: runs.file_signature(p) for p in local.iterdir()})
-    stop = threading.Event()
+    stop, errors = threading.Event(), []
 
     def keep_syncing() -> None:
         while not stop.wait(sync_seconds):
-            mirror.sync()
+            try:
+                mirror.sync()
+            except Exception as err:  # (the driver busy or briefly unreachable): the next pass tries again
+                errors.append(err)
 
     syncer = threading.Thread(target=keep_syncing, daemon=True)
     syncer.start()
@@ -156,21 +186,24 @@ def run_job_on_node(job: Job, store: Any, staged: bool, sync_seconds: float = SY
     finally:
         stop.set()
         syncer.join()
-    mirror.sync()
-    ray.get(store.ended.remote(run_dir, result["ok"]))
-    shutil.rmtree(local, ignore_errors=True)
-    return {**result, "node_id": node}
+        while not mirror.sync():  # the last epoch's files, whatever stopped the run
+            pass
+    if errors and not result["ok"]:
+        result["error"] += f" (sending files to the driver failed too: {errors[-1]})"
+    return result
 
 
-def progress_line(state: dict[str, dict[str, Any]], total: int, ended: int) -> str:
-    """"2 running (node 1a2b3c: default-seed0; ...), 3 queued, 1 done, 0 failed"."""
-    running = {run: s["node_id"] for run, s in state.items() if s.get("status") == "running"}
-    failed = sum(1 for s in state.values() if s.get("status") == "failed")
+def progress_line(state: dict[str, dict[str, Any]], results: list[dict[str, Any]], total: int) -> str:
+    """"1 running (default-seed0 on 1a2b3c), 2 queued, 1 done, 0 failed": where the runs run
+    (``RunStore.status``), what the finished ones gave (``results``)."""
+    ended = {r["name"] for r in results}
+    running = {run: s["node_id"] for run, s in state.items() if s.get("status") == "running" and run not in ended}
+    failed = sum(1 for r in results if not r["ok"])
     where = "; ".join(f"{run} on {node[:6]}" for run, node in sorted(running.items()))
-    queued = max(0, total - ended - len(running))
+    queued = max(0, total - len(results) - len(running))
     return (f"{len(running)} running{f' ({where})' if where else ''}, {queued} queued, "
-            f"{ended - failed} done, {failed} failed")
+            f"{len(results) - failed} done, {failed} failed")
 
 
-__all__ = ["NODES", "SCRATCH_ENV", "SYNC_SECONDS", "Mirror", "RunStore", "progress_line", "run_job_on_node",
-           "scratch_dir"]
+__all__ = ["NODES", "SCRATCH_ENV", "SYNC_SECONDS", "TEXT_WITH_PATHS", "Mirror", "RunStore", "progress_line",
+           "run_job_on_node", "scratch_dir"]

@@ -169,8 +169,14 @@ def _die_with_parent_hook() -> Any:
     import ctypes
     import signal
 
-    prctl, kill = ctypes.CDLL(None, use_errno=True).prctl, int(signal.SIGKILL)
-    return lambda: prctl(1, kill)  # PR_SET_PDEATHSIG
+    prctl, kill, parent = ctypes.CDLL(None, use_errno=True).prctl, int(signal.SIGKILL), os.getpid()
+
+    def hook() -> None:  # (between fork and exec: a syscall and a comparison, nothing that takes a lock)
+        prctl(1, kill)  # PR_SET_PDEATHSIG
+        if os.getppid() != parent:  # the parent died before prctl took effect
+            os._exit(1)
+
+    return hook
 
 
 def run_job_in_process(job: Job, sampler: Any = None, progress: bool = False) -> dict[str, Any]:

@@ -63,13 +63,13 @@ def goal_grid(recording: Recording, n: int = 8, margin: float = 0.15) -> np.ndar
 @dataclass
 class WhatIf:
     """A rollout from a recorded state toward another goal: grip_pos (n+1, 3),
-    ag (n+1, goal_dim), reward (n,), success at the end."""
+    ag (n+1, goal_dim), reward (n,), success_at_end."""
 
     goal: np.ndarray
     grip_pos: np.ndarray
     ag: np.ndarray
     reward: np.ndarray
-    success: bool
+    success_at_end: bool
 
     def as_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)

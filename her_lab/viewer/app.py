@@ -329,7 +329,7 @@ class ReplayViewer:
             self.what_if_result = result
             self.scene.set_what_if(result)
             self._gui["what_if_text"].content = (
-                f"what-if from step {self.step}: **{'success' if result.success else 'failure'}** "
+                f"what-if from step {self.step}: **{'success' if result.success_at_end else 'failure'}** "
                 f"after {len(result.reward)} steps, final |ag-g| = "
                 f"{np.linalg.norm(result.ag[-1] - result.goal):.3f}")
         return result

@@ -338,7 +338,7 @@ class ReplayScene:
             self.what_if_object.points = np.stack([ag[:-1], ag[1:]], 1).astype(np.float32)
             self.what_if_object.visible = True
         self.what_if_goal.position, self.what_if_goal.visible = result.goal, True
-        self.what_if_label.text = f"what-if: {'success' if result.success else 'failure'}"
+        self.what_if_label.text = f"what-if: {'success' if result.success_at_end else 'failure'}"
         self.what_if_label.position, self.what_if_label.visible = result.goal + (0, 0, 0.06), True
 
     def close(self) -> None:
