@@ -198,7 +198,7 @@ def test_rollout_from_a_state_with_the_recorded_actions_replays_the_episode(rec:
     assert result.grip_pos.shape == (31, 3) and result.reward.shape == (30,)
     np.testing.assert_allclose(result.grip_pos, rec.grip_pos[1, 20:], atol=1e-8)
     np.testing.assert_allclose(result.ag, rec.ag[1, 20:], atol=1e-8)
-    assert result.success == bool(rec.success_at_end[1])
+    assert result.success_at_end == bool(rec.success_at_end[1])
 
 
 def test_agent_policy_records_q_and_callbacks_work(rec: Recording) -> None:
