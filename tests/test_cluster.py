@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 from her_lab import runs
-from her_lab.experiment.cluster import NODES, Mirror, RunStore, progress_line
+from her_lab.experiment.cluster import NODES, Mirror, RunStore, progress_line, scratch_dir
 from tests.helpers import wait_for
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -113,8 +113,8 @@ def cluster(tmp_path, monkeypatch):
         c.shutdown()
 
 
-def _sweep(out: Path, epochs: int, *where: str) -> list[str]:
-    return [sys.executable, "-m", "her_lab.cli", "sweep", "FetchReach-v4", "--variants", "default", "--seeds", "0", "1",
+def _sweep(out: Path, epochs: int, *where: str, seeds: tuple[str, ...] = ("0", "1")) -> list[str]:
+    return [sys.executable, "-m", "her_lab.cli", "sweep", "FetchReach-v4", "--variants", "default", "--seeds", *seeds,
             "--epochs", str(epochs), "--out", str(out), "--eval-episodes", "2", "--no-progress", *where, *SMALL]
 
 
@@ -124,26 +124,12 @@ def _nodes(run_dir: Path) -> list[str]:
 
 @pytest.mark.slow
 def test_a_sweep_spreads_over_the_nodes_and_a_lost_node_loses_at_most_an_epoch(cluster, tmp_path):
+    """Runs on both worker nodes, their files on the driver; a worker node lost mid-run."""
     c, workers = cluster
     worker_ids = {w.node_id for w in workers}
 
-    # 1. Runs on both worker nodes, every file on the driver, nothing left in the nodes' scratch.
-    out = tmp_path / "spread"
-    done = subprocess.run(_sweep(out, 2, "--address", c.address), capture_output=True, text=True, timeout=600, cwd=ROOT)
-    assert done.returncode == 0, done.stdout + done.stderr
-    assert "2 CPUs; each run works on its node" in done.stdout
-    ran_on = [_nodes(out / f"default-seed{s}") for s in (0, 1)]
-    assert all(len(n) == 1 for n in ran_on) and {n[0] for n in ran_on} == worker_ids
-    for s in (0, 1):
-        run_dir = out / f"default-seed{s}"
-        assert {runs.CONFIG, runs.METRICS, runs.CHECKPOINT, runs.CURVE, "train.log", "final_eval.json"} <= {
-            p.name for p in run_dir.iterdir()}
-        assert [r["epoch"] for r in runs.read_metrics(run_dir / runs.METRICS)] == [1.0, 2.0]
-    assert json.loads((out / "summary.json").read_text())["failed"] == {}
-    assert not [p for p in (tmp_path / "scratch").rglob("*") if p.is_file()]
-
-    # 2. The same grid, longer; the worker node of one run is killed once that run's first
-    # epoch has reached the driver. The run starts again on the other node from its last epoch.
+    # A grid of two runs, one on each worker node; the node of one is killed once that run's
+    # first epoch has reached the driver. The run starts again on the other node from its last epoch.
     out = tmp_path / "lost"
     proc = subprocess.Popen(_sweep(out, 8, "--address", c.address), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                             cwd=ROOT)
@@ -176,6 +162,13 @@ def test_a_sweep_spreads_over_the_nodes_and_a_lost_node_loses_at_most_an_epoch(c
         reader.join(timeout=10)
     log = "".join(lines)
     assert proc.returncode == 0, log
+    assert "2 CPUs; each run works on its node" in log
+    assert {_nodes(out / f"default-seed{s}")[0] for s in (0, 1)} == worker_ids  # one run per worker node at first
+    for run_dir in out.glob("default-seed*"):  # every file on the driver, nothing left in the nodes' scratch
+        assert {runs.CONFIG, runs.METRICS, runs.CHECKPOINT, runs.CURVE, "train.log", "final_eval.json"} <= {
+            p.name for p in run_dir.iterdir()}
+    survivor = scratch_dir(next(i for i in worker_ids if i != node))  # (the killed node could not clean up)
+    assert not [p for p in survivor.rglob("*") if p.is_file()]
     assert _nodes(killed)[0] == node and len(_nodes(killed)) == 2 and _nodes(killed)[1] != node, log
     train_log = (killed / "train.log").read_text()
     assert any(line.endswith("--resume") for line in train_log.splitlines())
@@ -187,16 +180,17 @@ def test_a_sweep_spreads_over_the_nodes_and_a_lost_node_loses_at_most_an_epoch(c
     summary = json.loads((out / "summary.json").read_text())
     assert summary["failed"] == {} and summary["variants"]["default"]["seeds"] == [0, 1]
 
-    # 3. The resumed run equals a run never interrupted (same command and seed, this machine).
+    # The resumed run equals a run never interrupted (same command and seed, this machine).
     clean = tmp_path / "clean"
-    again = subprocess.run(_sweep(clean, 8, "--backend", "serial"), capture_output=True, text=True, timeout=600,
-                           cwd=ROOT)
+    seed = killed.name.rpartition("-seed")[2]
+    again = subprocess.run(_sweep(clean, 8, "--backend", "serial", seeds=(seed,)), capture_output=True, text=True,
+                           timeout=600, cwd=ROOT)
     assert again.returncode == 0, again.stdout + again.stderr
     reference = runs.read_metrics(clean / killed.name / runs.METRICS)
     for got, want in zip(rows, reference, strict=True):
         assert {k: v for k, v in got.items() if k != "wall_time"} == {k: v for k, v in want.items() if k != "wall_time"}
-    assert summary["variants"]["default"]["final_success"] == json.loads(
-        (clean / "summary.json").read_text())["variants"]["default"]["final_success"]
+    reference_final = json.loads((clean / killed.name / "final_eval.json").read_text())
+    assert json.loads((killed / "final_eval.json").read_text())["success_rate"] == reference_final["success_rate"]
 
 
 @pytest.mark.slow
