@@ -12,7 +12,7 @@ import sys
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
-from her_lab.experiment.jobs import Job, finished, run_job, run_job_in_process
+from her_lab.experiment.jobs import Job, done_before, run_job, run_job_in_process
 from her_lab.experiment.variants import ExperimentError
 
 BACKENDS = ("ray", "serial", "in-process")
@@ -146,10 +146,9 @@ def run_on_ray(jobs: Sequence[Job], address: str | None = None, cpus_per_run: in
             pending = {}
             try:
                 for job in jobs:
-                    done = finished(job)
-                    if done is not None:  # (finished before: nothing to send anywhere)
-                        results.append({"name": job.name, "ok": True, "final_success": done.get("success_rate"),
-                                        "skipped": True})
+                    done = done_before(job)
+                    if done is not None:  # (nothing to send anywhere)
+                        results.append(done)
                         _report(results, len(jobs), bar, progress)
                     else:  # (absolute: a node's worker does not start where this process did)
                         absolute = dataclasses.replace(job, run_dir=job.run_dir.resolve())
@@ -169,7 +168,8 @@ def run_on_ray(jobs: Sequence[Job], address: str | None = None, cpus_per_run: in
             except KeyboardInterrupt:
                 for ref in pending:  # a KeyboardInterrupt in each run: it sends its last epoch's files
                     ray.cancel(ref)
-                ray.wait(list(pending), num_returns=len(pending), timeout=CANCEL_GRACE_SECONDS)
+                if pending:
+                    ray.wait(list(pending), num_returns=len(pending), timeout=CANCEL_GRACE_SECONDS)
                 for ref in pending:
                     ray.cancel(ref, force=True)
                 raise SweepStopped(len(pending)) from None
@@ -186,5 +186,5 @@ class SweepStopped(KeyboardInterrupt):
                          "in --out when the same `her-lab sweep` command runs again")
 
 
-__all__ = ["BACKENDS", "CANCEL_GRACE_SECONDS", "NODE_RETRIES", "SweepStopped", "check_reachable", "connect_ray", "describe", "run_jobs",
-           "run_on_ray"]
+__all__ = ["BACKENDS", "CANCEL_GRACE_SECONDS", "NODE_RETRIES", "SweepStopped", "check_reachable", "connect_ray",
+           "describe", "run_jobs", "run_on_ray"]

@@ -139,13 +139,22 @@ def finished(job: Job) -> dict[str, Any] | None:
     return runs.final_eval(job.run_dir, job.eval_episodes, job.epochs)
 
 
+def done_before(job: Job) -> dict[str, Any] | None:
+    """The result of a job that was trained and scored before (``finished``), else None: the
+    one answer every backend gives for a run it has nothing left to do for."""
+    done = finished(job)
+    if done is None:
+        return None
+    return {"name": job.name, "ok": True, "final_success": done.get("success_rate"), "skipped": True}
+
+
 def run_job(job: Job) -> dict[str, Any]:
     """Train (or resume) one run with its `her-lab train` command in a child process (its output
     in run_dir/train.log), then score its final agent. Returns {"name", "ok", "final_success" or
     "error"}; never raises for a failed run: the other runs of a grid go on."""
-    done = finished(job)
+    done = done_before(job)
     if done is not None:
-        return {"name": job.name, "ok": True, "final_success": done.get("success_rate"), "skipped": True}
+        return done
     job.run_dir.mkdir(parents=True, exist_ok=True)
     cmd = train_command(job)
     env = dict(os.environ, OMP_NUM_THREADS=os.environ.get("OMP_NUM_THREADS", "1"))
@@ -185,10 +194,9 @@ def run_job_in_process(job: Job, sampler: Any = None, progress: bool = False) ->
     reported, so a learner sees the traceback. The result also holds the run's metrics rows."""
     from her_lab.train_her import train_her
 
-    done = finished(job)
+    done = done_before(job)
     if done is not None:  # (trained and scored before: nothing to do again)
-        return {"name": job.name, "ok": True, "final_success": done.get("success_rate"), "skipped": True,
-                "metrics": runs.read_metrics(job.run_dir / runs.METRICS)}
+        return {**done, "metrics": runs.read_metrics(job.run_dir / runs.METRICS)}
     resume = runs.prepare_run_dir(job.run_dir, resume=(job.run_dir / runs.CHECKPOINT).exists(), force=True)
     command = " ".join(train_command(job))
     if sampler is not None:  # (no command makes a learner's sampler: say so)
@@ -245,6 +253,6 @@ def do_nothing(env_id: str, out: Path, episodes: int) -> dict[str, Any]:
     return cached
 
 
-__all__ = ["DO_NOTHING", "TRAIN_LOG", "Job", "do_nothing", "evaluate_final", "finished", "job_of_run_dir",
+__all__ = ["DO_NOTHING", "TRAIN_LOG", "Job", "do_nothing", "done_before", "evaluate_final", "finished", "job_of_run_dir",
            "layout_changes", "plan", "run_dir_of", "run_job", "run_job_in_process", "train_args", "train_command",
            "variant_and_seed"]
