@@ -217,3 +217,32 @@ def test_ctrl_c_stops_the_sweep_and_every_run_resumes(tmp_path):
     for run_dir in stopped:
         assert any(line.endswith("--resume") for line in (run_dir / "train.log").read_text().splitlines())
         assert [r["epoch"] for r in runs.read_metrics(run_dir / runs.METRICS)] == [float(e) for e in range(1, 7)]
+
+
+@pytest.mark.slow
+def test_a_run_waiting_on_the_store_keeps_its_cpu(tmp_path):
+    """Two one-CPU tasks on a one-CPU Ray, each waiting on the store through ``call`` (as a run
+    does when it starts and sends files): the second starts only after the first has ended."""
+    ray = pytest.importorskip("ray")
+    from her_lab.experiment.cluster import call
+
+    class SlowStore:
+        def started(self) -> float:
+            import time
+            time.sleep(6.0)  # (long enough for Ray to start a queued task, were the CPU lent)
+            return time.time()
+
+    def run() -> tuple[float, float]:
+        import time
+        begun = time.time()
+        call(store.started)
+        return begun, time.time()
+
+    ray.init(num_cpus=1, include_dashboard=False, log_to_driver=False, logging_level="ERROR")
+    try:
+        store = ray.remote(num_cpus=0)(SlowStore).remote()
+        task = ray.remote(num_cpus=1, max_calls=1)(run)
+        first, second = sorted(ray.get([task.remote(), task.remote()]))
+    finally:
+        ray.shutdown()
+    assert second[0] >= first[1], (first, second)

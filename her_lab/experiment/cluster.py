@@ -127,6 +127,14 @@ class RunStore:
         return dict(self.state)
 
 
+def call(method: Any, *args: Any) -> Any:
+    """``method.remote(*args)``'s result, for a run's task to wait on without giving up its CPUs:
+    Ray lends a task's CPUs to the next queued task while the task blocks in ``ray.get`` (and
+    does not take them back), so a run that waited there would let more runs start than the
+    nodes have cores for; a future's ``result()`` is a plain wait that Ray does not see."""
+    return method.remote(*args).future().result()
+
+
 TEXT_WITH_PATHS = (runs.CONFIG, "train.log")
 """Run files that name the run directory (the command): sent with the driver's path in them."""
 
@@ -140,10 +148,10 @@ def run_job_on_node(job: Job, store: Any, driver_node: str | None, sync_seconds:
 
     node = ray.get_runtime_context().get_node_id()
     run_dir = str(job.run_dir)
-    ray.get(store.started.remote(run_dir, node, socket.gethostname()))
+    call(store.started, run_dir, node, socket.gethostname())
     if driver_node is None or node == driver_node:  # (the driver's disk is this node's)
         result = run_job(job)
-        ray.get(store.ended.remote(run_dir, result["ok"]))
+        call(store.ended, run_dir, result["ok"])
         return {**result, "node_id": node}
     # one folder per driver-side run directory: two sweeps' runs of the same name keep apart
     local = scratch_dir(node) / hashlib.sha1(run_dir.encode()).hexdigest()[:12] / job.run_dir.name
@@ -151,24 +159,22 @@ def run_job_on_node(job: Job, store: Any, driver_node: str | None, sync_seconds:
         result = _staged(job, store, local, sync_seconds)
     finally:
         shutil.rmtree(local.parent, ignore_errors=True)
-    ray.get(store.ended.remote(run_dir, result["ok"]))
+    call(store.ended, run_dir, result["ok"])
     return {**result, "node_id": node}
 
 
 def _staged(job: Job, store: Any, local: Path, sync_seconds: float) -> dict[str, Any]:
-    import ray
-
     run_dir = str(job.run_dir)
     shutil.rmtree(local, ignore_errors=True)  # (what a killed attempt left here is older than the store's)
     local.mkdir(parents=True)
-    for name, data in ray.get(store.files.remote(run_dir)).items():
+    for name, data in call(store.files, run_dir).items():
         (local / name).write_bytes(data)
     here, there = str(local).encode(), run_dir.encode()
 
     def put(name: str, data: bytes) -> None:
-        ray.get(store.put.remote(run_dir, name, data.replace(here, there) if name in TEXT_WITH_PATHS else data))
+        call(store.put, run_dir, name, data.replace(here, there) if name in TEXT_WITH_PATHS else data)
 
-    mirror = Mirror(local, put, lambda name: ray.get(store.remove.remote(run_dir, name)),
+    mirror = Mirror(local, put, lambda name: call(store.remove, run_dir, name),
                     known={p.name: runs.file_signature(p) for p in local.iterdir()})
     stop, errors = threading.Event(), []
 
