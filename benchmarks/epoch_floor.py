@@ -16,7 +16,12 @@ update's fixed cost (an update at batch 8). From the epoch and the shipped runs'
 to a 3-epoch mean test success of 0.9 (``--summary``), the minutes to 0.9 that today's epoch
 and the floor give, and what a 10-minute run would need.
 
+``--variants NAME ...`` (rows of ``her_lab.experiment.VARIANTS``) then trains each variant the
+same way, right after the preset in the same invocation, and gives its epoch's seconds and
+split and their ratio to the preset's: what a recipe change costs per env step.
+
     python -m benchmarks.epoch_floor --out benchmarks/results/epoch_floor.json
+    python -m benchmarks.epoch_floor --variants targets-every-2-batch-1024 --out OUT.json
 """
 
 from __future__ import annotations
@@ -43,7 +48,7 @@ from benchmarks.throughput import (  # noqa: E402
     updates_per_second,
 )
 from her_lab import train_her as loop  # noqa: E402
-from her_lab.config import her_preset  # noqa: E402
+from her_lab.experiment import VARIANTS  # noqa: E402
 from her_lab.goal_agent import GoalAgent  # noqa: E402
 
 PARTS = ("collection", "relabelling", "learning", "targets", "normaliser", "evaluation")
@@ -75,10 +80,11 @@ class Stopwatch:
         return split
 
 
-def timed_epochs(env_id: str, epochs: int, seed: int) -> tuple[list[dict[str, float]], Any]:
-    """Train ``env_id``'s preset for ``epochs`` epochs in a temporary run directory, timing
-    the parts; returns the split of each epoch after the first, and the config."""
-    cfg = her_preset(env_id).replace(epochs=epochs)
+def timed_epochs(env_id: str, epochs: int, seed: int, variant: str = "default") -> tuple[list[dict[str, float]], Any]:
+    """Train ``env_id``'s preset with ``variant``'s changes for ``epochs`` epochs in a
+    temporary run directory, timing the parts; returns the split of each epoch after the
+    first, and the config."""
+    cfg = VARIANTS[variant].config(env_id, {"epochs": epochs})
     watch = Stopwatch()
     patched = {(loop, "collect_goal_episodes"): "collection", (loop, "sample_her_batch"): "relabelling",
                (loop, "evaluate_goal_policy"): "evaluation", (GoalAgent, "learn"): "learning",
@@ -127,10 +133,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--summary", type=Path, default=None,
                         help="a sweep summary.json with the preset's steps to 0.9 (default: the shipped recipes')")
     parser.add_argument("--target-minutes", type=float, default=10.0)
+    parser.add_argument("--variants", nargs="*", default=[], metavar="NAME",
+                        help="variants to time after the preset, each against it")
     parser.add_argument("--out", type=Path, default=Path("benchmarks/results/epoch_floor.json"))
     args = parser.parse_args(argv)
     if args.epochs < 2:
         parser.error("--epochs must be 2 or more: the first epoch warms up")
+    unknown = [name for name in args.variants if name not in VARIANTS]
+    if unknown:
+        parser.error(f"unknown variants {unknown}; choose from {sorted(VARIANTS)}")
     splits, cfg = timed_epochs(args.env_id, args.epochs, args.seed)
     split = {part: statistics.median(s[part] for s in splits) for part in splits[0]}
     floor = floor_seconds(args.env_id, cfg, args.physics_steps, args.repeats)
@@ -160,8 +171,24 @@ def main(argv: list[str] | None = None) -> int:
             "steps_needed_at_the_floor": args.target_minutes * 60.0 / floor_epoch * per_epoch,
         },
     }
+    result["variants"] = {}
+    horizon = floor["train_env_steps"] // (cfg.cycles * cfg.episodes_per_cycle)
+    for name in args.variants:
+        variant_splits, variant_cfg = timed_epochs(args.env_id, args.epochs, args.seed, name)
+        variant_split = {part: statistics.median(s[part] for s in variant_splits) for part in variant_splits[0]}
+        result["variants"][name] = {
+            "changes": changed_fields_text(name), "epoch_seconds": variant_split,
+            "epoch_totals": [s["total"] for s in variant_splits],
+            "train_env_steps": variant_cfg.cycles * variant_cfg.episodes_per_cycle * horizon,
+            "epoch_over_preset": variant_split["total"] / split["total"],
+        }
     write_result(result, args.out)
     return 0
+
+
+def changed_fields_text(variant: str) -> dict[str, str]:
+    """What ``variant`` sets, as text (JSON-friendly)."""
+    return {name: str(value) for name, value in VARIANTS[variant].changes.items()}
 
 
 if __name__ == "__main__":

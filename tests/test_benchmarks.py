@@ -40,7 +40,7 @@ def test_epoch_floor_smoke(tmp_path):
     """The split covers the timed epoch, and the floor and the minutes follow from it."""
     out = tmp_path / "f.json"
     proc = run("benchmarks.epoch_floor", "--env-id", "FetchReach-v4", "--epochs", "2", "--physics-steps", "100",
-               "--repeats", "1", "--out", str(out))
+               "--repeats", "1", "--variants", "batch-1024", "--out", str(out))
     assert proc.returncode == 0, proc.stderr
     data = json.loads(out.read_text())
     split = data["epoch_seconds"]  # (one timed epoch: its medians are its own numbers)
@@ -54,6 +54,14 @@ def test_epoch_floor_smoke(tmp_path):
     minutes = data["minutes_to_0.9"]
     assert minutes["at_this_epoch"] == pytest.approx(data["steps_to_0.9"]["median"] / 1000 * split["total"] / 60)
     assert data["provenance"]["machine"]["cores"] >= 1
+    variant = data["variants"]["batch-1024"]  # timed the same way, against the preset
+    assert variant["changes"] == {"batch_size": "1024"} and variant["train_env_steps"] == floor["train_env_steps"]
+    assert variant["epoch_over_preset"] == pytest.approx(variant["epoch_seconds"]["total"] / split["total"])
+
+
+def test_epoch_floor_refuses_an_unknown_variant_before_training():
+    proc = run("benchmarks.epoch_floor", "--variants", "batch-1023")
+    assert proc.returncode == 2 and "unknown variants ['batch-1023']; choose from" in proc.stderr
 
 
 def test_epoch_floor_counts_each_call_in_the_epoch_it_started():
