@@ -106,6 +106,8 @@ VARIANTS: dict[str, Variant] = _rows(
     # both levers benchmarks/RESULTS.md's epoch floor names: fewer env steps and half the matmuls
     Variant("targets-every-2-batch-1024", "targets-every-2, with batches of 1024 for 2048",
             {"target_update_every": 2, "batch_size": 1024}),
+    Variant("targets-every-1-batch-1024", "targets updated after every update, with batches of 1024 for 2048",
+            {"target_update_every": 1, "batch_size": 1024}),
     Variant("targets-every-2-updates-20", "targets-every-2, with 20 updates per cycle for 40",
             {"target_update_every": 2, "n_batches": 20}),
 )
