@@ -103,6 +103,8 @@ VARIANTS: dict[str, Variant] = _rows(
             {"target_update_every": 8}),
     Variant("targets-every-2", "the preset, targets updated after every 2nd update (20 per cycle, not 1)",
             {"target_update_every": 2}),
+    Variant("targets-every-1", "the preset, targets updated after every update (40 per cycle, not 1)",
+            {"target_update_every": 1}),
     # both levers benchmarks/RESULTS.md's epoch floor names: fewer env steps and half the matmuls
     Variant("targets-every-2-batch-1024", "targets-every-2, with batches of 1024 for 2048",
             {"target_update_every": 2, "batch_size": 1024}),
