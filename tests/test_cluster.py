@@ -81,6 +81,25 @@ def test_the_store_writes_the_run_directory_and_records_each_node(tmp_path):
     assert store.status() == {"default-seed0": {"status": "done", "node_id": "node-b" * 4}}
 
 
+def test_files_reach_the_driver_naming_its_run_directory_not_the_nodes(tmp_path):
+    """config.json, train.log and the checkpoint's command name the driver's run directory."""
+    import io
+
+    import torch
+
+    from her_lab.experiment.cluster import with_driver_paths
+
+    node, driver = "/tmp/her_lab-scratch/abc/1f2e/default-seed0", "/home/me/out/default-seed0"
+    command = f"her-lab train FetchReach-v4 --seed 0 --run-dir {node} --force"
+    for name in (runs.CONFIG, "train.log"):
+        assert with_driver_paths(name, command.encode(), node, driver) == command.replace(node, driver).encode()
+    buf = io.BytesIO()
+    torch.save({"command": command, "agent": {"w": torch.arange(3.0)}}, buf)
+    ckpt = torch.load(io.BytesIO(with_driver_paths(runs.CHECKPOINT, buf.getvalue(), node, driver)), weights_only=True)
+    assert ckpt["command"] == command.replace(node, driver) and torch.equal(ckpt["agent"]["w"], torch.arange(3.0))
+    assert with_driver_paths(runs.METRICS, command.encode(), node, driver) == command.encode()  # (data, untouched)
+
+
 def test_the_progress_line_says_which_runs_run_where():
     state = {"a-seed0": {"status": "running", "node_id": "abcdef123"}, "a-seed1": {"status": "running", "node_id": "x"},
              "a-seed2": {"status": "done"}}
@@ -175,6 +194,7 @@ def test_a_sweep_spreads_over_the_nodes_and_a_lost_node_loses_at_most_an_epoch(c
     assert "no replay buffer state" not in train_log  # resumed with its buffer, not only its weights
     assert str(tmp_path / "scratch") not in train_log + (killed / runs.CONFIG).read_text()  # the driver's path
     assert str(killed) in (killed / runs.CONFIG).read_text()
+    assert f"--run-dir {killed} " in runs.load_checkpoint(killed)["command"]
     rows = runs.read_metrics(killed / runs.METRICS)
     assert [r["epoch"] for r in rows] == [float(e) for e in range(1, 9)]  # each epoch once
     summary = json.loads((out / "summary.json").read_text())

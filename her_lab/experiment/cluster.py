@@ -139,6 +139,24 @@ TEXT_WITH_PATHS = (runs.CONFIG, "train.log")
 """Run files that name the run directory (the command): sent with the driver's path in them."""
 
 
+def with_driver_paths(name: str, data: bytes, here: str, there: str) -> bytes:
+    """A run file as the driver keeps it: the node's run directory ``here`` replaced by the
+    driver's ``there`` in the text files and in the checkpoint's command."""
+    if name in TEXT_WITH_PATHS:
+        return data.replace(here.encode(), there.encode())
+    if name == runs.CHECKPOINT:
+        import io
+
+        import torch
+
+        ckpt = torch.load(io.BytesIO(data), map_location="cpu", weights_only=True)
+        ckpt["command"] = str(ckpt.get("command", "")).replace(here, there)
+        out = io.BytesIO()
+        torch.save(ckpt, out)
+        return out.getvalue()
+    return data
+
+
 def run_job_on_node(job: Job, store: Any, driver_node: str | None, sync_seconds: float = SYNC_SECONDS
                     ) -> dict[str, Any]:
     """``run_job`` on whichever node Ray chose (a Ray task), reporting to ``store``. On a node
@@ -169,10 +187,9 @@ def _staged(job: Job, store: Any, local: Path, sync_seconds: float) -> dict[str,
     local.mkdir(parents=True)
     for name, data in call(store.files, run_dir).items():
         (local / name).write_bytes(data)
-    here, there = str(local).encode(), run_dir.encode()
 
     def put(name: str, data: bytes) -> None:
-        call(store.put, run_dir, name, data.replace(here, there) if name in TEXT_WITH_PATHS else data)
+        call(store.put, run_dir, name, with_driver_paths(name, data, str(local), run_dir))
 
     mirror = Mirror(local, put, lambda name: call(store.remove, run_dir, name),
                     known={p.name: runs.file_signature(p) for p in local.iterdir()})
@@ -211,5 +228,5 @@ def progress_line(state: dict[str, dict[str, Any]], results: list[dict[str, Any]
             f"{len(results) - failed} done, {failed} failed")
 
 
-__all__ = ["NODES", "SCRATCH_ENV", "SYNC_SECONDS", "TEXT_WITH_PATHS", "Mirror", "RunStore", "progress_line",
-           "run_job_on_node", "scratch_dir"]
+__all__ = ["NODES", "SCRATCH_ENV", "SYNC_SECONDS", "TEXT_WITH_PATHS", "Mirror", "RunStore", "call", "progress_line",
+           "run_job_on_node", "scratch_dir", "with_driver_paths"]
