@@ -49,6 +49,7 @@ from benchmarks.throughput import (  # noqa: E402
 )
 from her_lab import train_her as loop  # noqa: E402
 from her_lab.experiment import VARIANTS  # noqa: E402
+from her_lab.experiment.variants import field_text  # noqa: E402
 from her_lab.goal_agent import GoalAgent  # noqa: E402
 
 PARTS = ("collection", "relabelling", "learning", "targets", "normaliser", "evaluation")
@@ -143,7 +144,7 @@ def main(argv: list[str] | None = None) -> int:
     if unknown:
         parser.error(f"unknown variants {unknown}; choose from {sorted(VARIANTS)}")
     splits, cfg = timed_epochs(args.env_id, args.epochs, args.seed)
-    split = {part: statistics.median(s[part] for s in splits) for part in splits[0]}
+    split = median_split(splits)
     floor = floor_seconds(args.env_id, cfg, args.physics_steps, args.repeats)
     summary_path = args.summary or Path(__file__).resolve().parents[1] / "assets" / "recipes" / args.env_id / "summary.json"
     default = json.loads(summary_path.read_text())["variants"]["default"]
@@ -175,9 +176,10 @@ def main(argv: list[str] | None = None) -> int:
     horizon = floor["train_env_steps"] // (cfg.cycles * cfg.episodes_per_cycle)
     for name in args.variants:
         variant_splits, variant_cfg = timed_epochs(args.env_id, args.epochs, args.seed, name)
-        variant_split = {part: statistics.median(s[part] for s in variant_splits) for part in variant_splits[0]}
+        variant_split = median_split(variant_splits)
         result["variants"][name] = {
-            "changes": changed_fields_text(name), "epoch_seconds": variant_split,
+            "changes": {field: field_text(value) for field, value in VARIANTS[name].changes.items()},
+            "epoch_seconds": variant_split,
             "epoch_totals": [s["total"] for s in variant_splits],
             "train_env_steps": variant_cfg.cycles * variant_cfg.episodes_per_cycle * horizon,
             "epoch_over_preset": variant_split["total"] / split["total"],
@@ -186,9 +188,9 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-def changed_fields_text(variant: str) -> dict[str, str]:
-    """What ``variant`` sets, as text (JSON-friendly)."""
-    return {name: str(value) for name, value in VARIANTS[variant].changes.items()}
+def median_split(splits: list[dict[str, float]]) -> dict[str, float]:
+    """Each part's median over the timed epochs (``timed_epochs``' splits)."""
+    return {part: statistics.median(s[part] for s in splits) for part in splits[0]}
 
 
 if __name__ == "__main__":
