@@ -62,7 +62,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     train = sub.add_parser("train", help="train DDPG (Pendulum-v1) or DDPG + HER (Fetch tasks)")
     train.add_argument("env_id", help="Pendulum-v1, FetchReach-v4, FetchPush-v4 or FetchPickAndPlace-v4")
-    train.add_argument("--preset", default=None, help="DDPG: fast|paper; HER: fast|paper|baselines|report (default fast; report: the report's recipe, read literally)")
+    train.add_argument("--preset", default=None, help="DDPG: fast|paper; HER: fast|cycle-targets|paper|baselines|report (default fast; cycle-targets: "
+                       "fast with the targets updated once per cycle; report: the report's recipe, read literally)")
     train.add_argument("--seed", type=int, default=0)
     train.add_argument("--run-dir", type=Path, default=None, help="default runs/ENV_ID-seedS")
     train.add_argument("--resume", action="store_true", help="continue the run in --run-dir from its checkpoint")

@@ -314,9 +314,18 @@ HER_TUNED: dict[str, HERConfig] = {
     # half of every minibatch is drawn from them (moved_share). 50 epochs: 400k env steps.
     "FetchPush-v4": _FAST_HER.replace(episodes_per_cycle=4, batch_size=512, cycles=40, epochs=50, moved_share=0.5),
     # PickAndPlace: half of the training episodes start with the block in the gripper (as the
-    # HER paper's did), so the values of lifting reach the critic before any grasp is learned.
-    # 70 epochs: 560k env steps.
-    "FetchPickAndPlace-v4": _FAST_HER.replace(epochs=70, grasped_start_prob=0.5),
+    # HER paper's did), so the values of lifting reach the critic before any grasp is learned;
+    # the targets follow the critic after every update (polyak 0.95 each time, not once per
+    # cycle), so a value reaches the states before it in fewer env steps. 44 epochs: 352k.
+    "FetchPickAndPlace-v4": _FAST_HER.replace(epochs=44, grasped_start_prob=0.5, target_update_every=1),
+}
+
+# The tuned presets with the targets updated once per cycle, as the HER paper does. For
+# PickAndPlace it is the recipe notebook 5's removals were measured against (70 epochs:
+# 560k env steps); Reach and Push are tuned that way.
+HER_CYCLE_TARGETS: dict[str, HERConfig] = {
+    **HER_TUNED,
+    "FetchPickAndPlace-v4": HER_TUNED["FetchPickAndPlace-v4"].replace(epochs=70, target_update_every=0),
 }
 
 
@@ -327,15 +336,20 @@ def ddpg_preset(name: str) -> DDPGConfig:
     return DDPG_PRESETS[name]
 
 
+TUNED_PRESETS: dict[str, dict[str, HERConfig]] = {"fast": HER_TUNED, "cycle-targets": HER_CYCLE_TARGETS}
+"""The presets tuned per task, by name."""
+
+
 def her_preset(env_id: str, name: str = "fast") -> HERConfig:
-    """The HER preset called ``name``: "fast" (tuned per task), "paper", "baselines" or
-    "report" (the report's recipe read literally, with its assumptions named)."""
-    if name == "fast":
-        if env_id not in HER_TUNED:
-            raise KeyError(f"no tuned preset for {env_id!r}; tuned: {sorted(HER_TUNED)}")
-        return HER_TUNED[env_id]
+    """The HER preset called ``name``: "fast" (tuned per task), "cycle-targets" (tuned per
+    task, targets updated once per cycle), "paper", "baselines" or "report" (the report's
+    recipe read literally, with its assumptions named)."""
+    if name in TUNED_PRESETS:
+        if env_id not in TUNED_PRESETS[name]:
+            raise KeyError(f"no tuned preset for {env_id!r}; tuned: {sorted(TUNED_PRESETS[name])}")
+        return TUNED_PRESETS[name][env_id]
     if name not in HER_PRESETS:
-        choices = sorted(HER_PRESETS) + ["fast"]
+        choices = sorted([*HER_PRESETS, *TUNED_PRESETS])
         raise KeyError(f"unknown HER preset {name!r}; choose one of {choices}")
     return HER_PRESETS[name]
 

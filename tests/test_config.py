@@ -124,6 +124,22 @@ def test_report_preset_is_what_the_shipped_report_runs_trained_with():
         assert {k: now[k] for k in fields} == {k: recorded["config"][k] for k in fields}, path
 
 
+def test_cycle_targets_is_the_tuned_preset_with_targets_once_per_cycle():
+    """PickAndPlace's preset updates its targets after every update; "cycle-targets" is the same
+    recipe with one target update per cycle (and its 70 epochs), what the seed sweep under
+    assets/recipes/ and notebook 5's removals trained with. Reach and Push have one recipe."""
+    fast, cycle = her_preset("FetchPickAndPlace-v4"), her_preset("FetchPickAndPlace-v4", "cycle-targets")
+    assert (fast.target_update_every, fast.epochs) == (1, 44)
+    assert cycle == fast.replace(target_update_every=0, epochs=70)
+    for env_id in ("FetchReach-v4", "FetchPush-v4"):
+        assert her_preset(env_id, "cycle-targets") == her_preset(env_id)
+    now = config_to_dict(cycle)
+    for seed in range(5):
+        recorded = json.loads((ROOT / f"assets/recipes/FetchPickAndPlace-v4/default-seed{seed}/config.json").read_text())
+        fields = set(recorded["config"]) - {"workers", "torch_threads", "envs_per_worker"}
+        assert {k: now[k] for k in fields} == {k: recorded["config"][k] for k in fields}, seed
+
+
 def test_paper_networks_need_two_hidden_layers():
     with pytest.raises(ValueError, match="two hidden layers"):
         HERConfig(networks="paper")

@@ -95,7 +95,7 @@ def test_read_run_metrics_gives_older_runs_their_counts(tmp_path):
 
 def test_every_variant_says_what_it_changes():
     assert all(v.about.strip() and v.name == name for name, v in VARIANTS.items())
-    assert all(v.preset in ("fast", "report") for v in VARIANTS.values())
+    assert all(v.preset in ("fast", "cycle-targets", "report") for v in VARIANTS.values())
 
 
 @pytest.mark.parametrize("variant", sorted(VARIANTS))
@@ -121,8 +121,11 @@ def test_a_variant_is_its_preset_with_its_changes():
     assert VARIANTS["default"].config("FetchPush-v4") == her_preset("FetchPush-v4")
     report = her_preset("FetchPickAndPlace-v4", "report")
     assert _pick_and_place_config("report+future") == report.replace(strategy=GoalStrategy.FUTURE, k=4)
-    assert _pick_and_place_config("final-k1") == her_preset("FetchPickAndPlace-v4").replace(
+    # the removals keep the recipe they were measured against: targets updated once per cycle
+    assert _pick_and_place_config("final-k1") == her_preset("FetchPickAndPlace-v4", "cycle-targets").replace(
         strategy=GoalStrategy.FINAL, k=1)
+    assert _pick_and_place_config("cycle-targets") == her_preset("FetchPickAndPlace-v4", "cycle-targets")
+    assert _pick_and_place_config("default") == her_preset("FetchPickAndPlace-v4")
 
 
 def test_build_config_errors_say_what_to_do():
@@ -140,7 +143,7 @@ def test_build_config_errors_say_what_to_do():
 
 def test_report_networks_are_the_report_presets():
     cfg = _pick_and_place_config("report-networks")
-    report, preset = her_preset("FetchPickAndPlace-v4", "report"), her_preset("FetchPickAndPlace-v4", "fast")
+    report, preset = her_preset("FetchPickAndPlace-v4", "report"), her_preset("FetchPickAndPlace-v4", "cycle-targets")
     fields = ("networks", "hidden_sizes", "critic_weight_decay")
     assert [getattr(cfg, f) for f in fields] == [getattr(report, f) for f in fields]
     assert [getattr(preset, f) for f in fields] != [getattr(report, f) for f in fields]
@@ -148,7 +151,7 @@ def test_report_networks_are_the_report_presets():
 
 
 def test_paper_networks_and_critic_weight_decay_split_report_networks():
-    both, layout, decay, preset = (_pick_and_place_config(v) for v in ("report-networks", "paper-networks", "critic-weight-decay", "default"))
+    both, layout, decay, preset = (_pick_and_place_config(v) for v in ("report-networks", "paper-networks", "critic-weight-decay", "cycle-targets"))
     assert (layout.networks, layout.hidden_sizes, layout.critic_weight_decay) == (both.networks, both.hidden_sizes, preset.critic_weight_decay)
     assert (decay.networks, decay.hidden_sizes, decay.critic_weight_decay) == (preset.networks, preset.hidden_sizes, both.critic_weight_decay)
     assert layout.replace(critic_weight_decay=both.critic_weight_decay) == both

@@ -42,33 +42,42 @@ _FOUR = {"normalize": True, "networks": "mlp", "hidden_sizes": (256, 256, 256), 
 _FUTURE = {"strategy": GoalStrategy.FUTURE, "k": 4}
 
 
+CYCLE_TARGETS = "cycle-targets"
+"""The preset the removals below were measured against: for PickAndPlace the tuned recipe with
+its targets updated once per cycle (config.HER_CYCLE_TARGETS); for Reach and Push, the preset."""
+
+
 def _rows(*variants: Variant) -> dict[str, Variant]:
     return {v.name: v for v in variants}
 
 
 VARIANTS: dict[str, Variant] = _rows(
-    # her_lab's tuned recipe (the preset) and one ingredient changed or removed
+    # her_lab's tuned recipe (the preset); the same with the targets updated once per cycle, and
+    # that recipe with one ingredient changed or removed
     Variant("default", "the task's tuned preset"),
-    Variant("future", "future goals, k = 4 (the recipe)", {"strategy": GoalStrategy.FUTURE}),
-    Variant("final", "final goal only, k = 4 (report: k = 1)", {"strategy": GoalStrategy.FINAL}),
-    Variant("final-k1", "final goal only, k = 1", {"strategy": GoalStrategy.FINAL, "k": 1}),
-    Variant("episode", "goals from anywhere in the episode", {"strategy": GoalStrategy.EPISODE}),
-    Variant("random", "goals from any stored episode", {"strategy": GoalStrategy.RANDOM}),
-    Variant("none", "no relabelling (DDPG on the sparse reward)", {"strategy": GoalStrategy.NONE}),
-    Variant("no-normalisation", "the preset, without input normalisation", {"normalize": False}),
-    Variant("timeouts-terminal", "the preset, time limits treated as terminal", {"terminal_on_timeout": True}),
-    Variant("no-target-clip", "the preset, critic targets not clipped", {"clip_return": False}),
-    Variant("no-random-actions", "the preset, without random actions", {"random_eps": 0.0}),
-    Variant("no-grasped-starts", "the preset, no episode starts grasped", {"grasped_start_prob": 0.0}),
-    Variant("no-action-penalty", "the preset, without the action penalty", {"action_l2": 0.0}),
+    Variant("cycle-targets", "the tuned preset with the targets updated once per cycle", preset=CYCLE_TARGETS),
+    Variant("future", "future goals, k = 4 (the recipe)", {"strategy": GoalStrategy.FUTURE}, CYCLE_TARGETS),
+    Variant("final", "final goal only, k = 4 (report: k = 1)", {"strategy": GoalStrategy.FINAL}, CYCLE_TARGETS),
+    Variant("final-k1", "final goal only, k = 1", {"strategy": GoalStrategy.FINAL, "k": 1}, CYCLE_TARGETS),
+    Variant("episode", "goals from anywhere in the episode", {"strategy": GoalStrategy.EPISODE}, CYCLE_TARGETS),
+    Variant("random", "goals from any stored episode", {"strategy": GoalStrategy.RANDOM}, CYCLE_TARGETS),
+    Variant("none", "no relabelling (DDPG on the sparse reward)", {"strategy": GoalStrategy.NONE}, CYCLE_TARGETS),
+    Variant("no-normalisation", "the preset, without input normalisation", {"normalize": False}, CYCLE_TARGETS),
+    Variant("timeouts-terminal", "the preset, time limits treated as terminal", {"terminal_on_timeout": True},
+            CYCLE_TARGETS),
+    Variant("no-target-clip", "the preset, critic targets not clipped", {"clip_return": False}, CYCLE_TARGETS),
+    Variant("no-random-actions", "the preset, without random actions", {"random_eps": 0.0}, CYCLE_TARGETS),
+    Variant("no-grasped-starts", "the preset, no episode starts grasped", {"grasped_start_prob": 0.0}, CYCLE_TARGETS),
+    Variant("no-action-penalty", "the preset, without the action penalty", {"action_l2": 0.0}, CYCLE_TARGETS),
     Variant("report-networks", "the preset, with the report's 400-300 networks and weight decay",
-            {"networks": "paper", "hidden_sizes": (400, 300), "critic_weight_decay": 0.01}),
+            {"networks": "paper", "hidden_sizes": (400, 300), "critic_weight_decay": 0.01}, CYCLE_TARGETS),
     # report-networks' two halves apart: the DDPG paper's 400-300 layout, and the critic's weight decay
     Variant("paper-networks", "the preset, with the report's 400-300 networks, no weight decay",
-            {"networks": "paper", "hidden_sizes": (400, 300)}),
+            {"networks": "paper", "hidden_sizes": (400, 300)}, CYCLE_TARGETS),
     Variant("critic-weight-decay", "the preset, with the report's critic weight decay (0.01)",
-            {"critic_weight_decay": 0.01}),
-    Variant("moved-half", "half of each minibatch from episodes that moved the object", {"moved_share": 0.5}),
+            {"critic_weight_decay": 0.01}, CYCLE_TARGETS),
+    Variant("moved-half", "half of each minibatch from episodes that moved the object", {"moved_share": 0.5},
+            CYCLE_TARGETS),
     # the report's recipe read literally (config preset "report") and one of her_lab's ingredients added
     Variant("report", "the report's recipe, read literally", preset="report"),
     Variant("report+future", "report, with future goals (k = 4) for final", _FUTURE, "report"),
@@ -94,24 +103,24 @@ VARIANTS: dict[str, Variant] = _rows(
             _FOUR, "report"),
     Variant("report+four+future", "report+four, with future goals (k = 4)", {**_FOUR, **_FUTURE}, "report"),
     # cheaper updates for the same recipe: smaller batches (and more of them), or narrower networks
-    Variant("batch-1024", "the preset, batches of 1024 for 2048", {"batch_size": 1024}),
+    Variant("batch-1024", "the preset, batches of 1024 for 2048", {"batch_size": 1024}, CYCLE_TARGETS),
     Variant("batch-512-updates-80", "the preset, 80 updates of batch 512 per cycle for 40 of 2048",
-            {"batch_size": 512, "n_batches": 80}),
-    Variant("networks-2x256", "the preset, with 2x256 networks for 3x256", {"hidden_sizes": (256, 256)}),
+            {"batch_size": 512, "n_batches": 80}, CYCLE_TARGETS),
+    Variant("networks-2x256", "the preset, with 2x256 networks for 3x256", {"hidden_sizes": (256, 256)}, CYCLE_TARGETS),
     # faster value propagation for the same compute: the targets follow the critic more often
     Variant("targets-every-8", "the preset, targets updated after every 8th update (5 per cycle, not 1)",
-            {"target_update_every": 8}),
+            {"target_update_every": 8}, CYCLE_TARGETS),
     Variant("targets-every-2", "the preset, targets updated after every 2nd update (20 per cycle, not 1)",
-            {"target_update_every": 2}),
+            {"target_update_every": 2}, CYCLE_TARGETS),
     Variant("targets-every-1", "the preset, targets updated after every update (40 per cycle, not 1)",
-            {"target_update_every": 1}),
+            {"target_update_every": 1}, CYCLE_TARGETS),
     # both levers benchmarks/RESULTS.md's epoch floor names: fewer env steps and half the matmuls
     Variant("targets-every-2-batch-1024", "targets-every-2, with batches of 1024 for 2048",
-            {"target_update_every": 2, "batch_size": 1024}),
+            {"target_update_every": 2, "batch_size": 1024}, CYCLE_TARGETS),
     Variant("targets-every-1-batch-1024", "targets updated after every update, with batches of 1024 for 2048",
-            {"target_update_every": 1, "batch_size": 1024}),
+            {"target_update_every": 1, "batch_size": 1024}, CYCLE_TARGETS),
     Variant("targets-every-2-updates-20", "targets-every-2, with 20 updates per cycle for 40",
-            {"target_update_every": 2, "n_batches": 20}),
+            {"target_update_every": 2, "n_batches": 20}, CYCLE_TARGETS),
 )
 
 
