@@ -53,11 +53,14 @@ def install_ctrl_c_handler() -> None:
     The first press only records the request, and the loops call ``raise_pending_ctrl_c``
     at those safe points. Raising from the handler itself could land anywhere: inside a
     weakref callback Python drops the exception ("Exception ignored in ...") and the run
-    went on (seen in CI). A shell starts background jobs with SIGINT ignored; this also
-    restores it, so ``kill -INT`` stops such a run cleanly.
+    went on (seen in CI). A shell starts background jobs with SIGINT ignored, and a Ray worker
+    starts its children with SIGINT blocked (the sweep's runs); this restores and unblocks it,
+    so ``kill -INT`` stops such a run cleanly.
     """
     forget_pending_ctrl_c()
     signal.signal(signal.SIGINT, _on_ctrl_c)
+    if hasattr(signal, "pthread_sigmask"):  # (POSIX)
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
 
 
 def _on_ctrl_c(signum: int, frame: Any) -> None:

@@ -17,7 +17,9 @@ from her_lab.experiment.cluster import NODES, Mirror, RunStore, progress_line, s
 from tests.helpers import wait_for
 
 ROOT = Path(__file__).resolve().parents[1]
-SMALL = ["--", "--set", "cycles=3", "--set", "episodes_per_cycle=2", "--set", "n_batches=5", "--set", "batch_size=64",
+# Small runs, but with epochs long enough (20 cycles) that a run on a fast machine still spans
+# several of the mirror's passes (SYNC_SECONDS): the tests below act in the middle of a run.
+SMALL = ["--", "--set", "cycles=20", "--set", "episodes_per_cycle=2", "--set", "n_batches=5", "--set", "batch_size=64",
          "--set", "test_episodes=2"]
 
 
@@ -107,6 +109,60 @@ def test_the_progress_line_says_which_runs_run_where():
     assert progress_line(state, results, total=5) == "1 running (a-seed0 on abcdef), 2 queued, 1 done, 1 failed"
 
 
+class _FakeActor:
+    """A stand-in for a Ray actor handle: ``handle.method.remote(*args)`` gives an object whose
+    ``future()`` holds the method's result, as ``cluster.call`` expects."""
+
+    def __init__(self, obj: object):
+        self._obj = obj
+
+    def __getattr__(self, name: str):
+        import concurrent.futures
+        import types
+
+        method = getattr(self._obj, name)
+
+        def remote(*args):
+            future = concurrent.futures.Future()
+            future.set_result(method(*args))
+            return types.SimpleNamespace(future=lambda: future)
+
+        return types.SimpleNamespace(remote=remote)
+
+
+def test_a_run_learns_of_ctrl_c_through_the_store():
+    """``stop_when_asked``'s event stays clear until the driver's store says stop, then is set."""
+    import time
+
+    from her_lab.experiment.cluster import stop_when_asked
+
+    store = RunStore()
+    with stop_when_asked(_FakeActor(store), every=0.05) as stop:
+        time.sleep(0.3)
+        assert not stop.is_set()
+        store.stop()
+        assert stop.wait(timeout=5)
+    assert store.stop_requested()
+
+
+@pytest.mark.slow
+def test_a_run_asked_to_stop_ends_at_a_cycle_with_its_checkpoint_intact(tmp_path):
+    """``run_job(job, stop)``: once ``stop`` is set, the training process gets a Ctrl+C, stops
+    at the end of its cycle and exits 130; the last epoch's checkpoint resumes."""
+    from her_lab.experiment import plan, run_job
+
+    job, = plan("FetchReach-v4", ["default"], [0], tmp_path / "out", epochs=200, eval_episodes=2,
+                overrides={"cycles": 20, "episodes_per_cycle": 2, "n_batches": 5, "batch_size": 64, "test_episodes": 2})
+    stop = threading.Event()
+    threading.Thread(target=lambda: wait_for(lambda: (job.run_dir / runs.CHECKPOINT).exists(), timeout=300,
+                                             interval=0.1) and stop.set(), daemon=True).start()
+    result = run_job(job, stop)
+    assert stop.is_set() and not result["ok"] and result["error"].startswith("exit 130"), result
+    epochs = len(runs.read_metrics(job.run_dir / runs.METRICS))
+    assert 1 <= epochs < 200 and runs.load_checkpoint(job.run_dir)["progress"]["epoch"] == epochs
+    assert "--resume continues from epoch" in (job.run_dir / "train.log").read_text()
+
+
 def test_a_ray_client_address_is_refused_before_anything_runs(tmp_path):
     from her_lab.experiment import ExperimentError, plan
     from her_lab.experiment.backends import run_on_ray
@@ -141,6 +197,9 @@ def _nodes(run_dir: Path) -> list[str]:
     return [n["node_id"] for n in json.loads((run_dir / NODES).read_text())]
 
 
+LOST_EPOCHS = 10
+
+
 @pytest.mark.slow
 def test_a_sweep_spreads_over_the_nodes_and_a_lost_node_loses_at_most_an_epoch(cluster, tmp_path):
     """Runs on both worker nodes, their files on the driver; a worker node lost mid-run."""
@@ -150,7 +209,7 @@ def test_a_sweep_spreads_over_the_nodes_and_a_lost_node_loses_at_most_an_epoch(c
     # A grid of two runs, one on each worker node; the node of one is killed once that run's
     # first epoch has reached the driver. The run starts again on the other node from its last epoch.
     out = tmp_path / "lost"
-    proc = subprocess.Popen(_sweep(out, 8, "--address", c.address), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+    proc = subprocess.Popen(_sweep(out, LOST_EPOCHS, "--address", c.address), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                             cwd=ROOT)
     lines: list[str] = []
     reader = threading.Thread(target=lambda: lines.extend(proc.stdout), daemon=True)
@@ -166,7 +225,7 @@ def test_a_sweep_spreads_over_the_nodes_and_a_lost_node_loses_at_most_an_epoch(c
                     rows = runs.read_metrics(run_dir / runs.METRICS)
                 except (OSError, ValueError):
                     continue
-                if node != driver and node in worker_ids and 1 <= len(rows) < 8:
+                if node != driver and node in worker_ids and 1 <= len(rows) < LOST_EPOCHS:
                     return run_dir
             return None
 
@@ -196,14 +255,14 @@ def test_a_sweep_spreads_over_the_nodes_and_a_lost_node_loses_at_most_an_epoch(c
     assert str(killed) in (killed / runs.CONFIG).read_text()
     assert f"--run-dir {killed} " in runs.load_checkpoint(killed)["command"]
     rows = runs.read_metrics(killed / runs.METRICS)
-    assert [r["epoch"] for r in rows] == [float(e) for e in range(1, 9)]  # each epoch once
+    assert [r["epoch"] for r in rows] == [float(e) for e in range(1, LOST_EPOCHS + 1)]  # each epoch once
     summary = json.loads((out / "summary.json").read_text())
     assert summary["failed"] == {} and summary["variants"]["default"]["seeds"] == [0, 1]
 
     # The resumed run equals a run never interrupted (same command and seed, this machine).
     clean = tmp_path / "clean"
     seed = killed.name.rpartition("-seed")[2]
-    again = subprocess.run(_sweep(clean, 8, "--backend", "serial", seeds=(seed,)), capture_output=True, text=True,
+    again = subprocess.run(_sweep(clean, LOST_EPOCHS, "--backend", "serial", seeds=(seed,)), capture_output=True, text=True,
                            timeout=600, cwd=ROOT)
     assert again.returncode == 0, again.stdout + again.stderr
     reference = runs.read_metrics(clean / killed.name / runs.METRICS)

@@ -93,6 +93,13 @@ def test_bit_flipped_checkpoint_is_a_clear_error(tmp_path):
         runs.load_checkpoint(empty)
 
 
+def _sigint_ignored_and_blocked() -> None:
+    """How a run may start: SIGINT ignored (a shell's background job) and blocked (a child of a
+    Ray worker, as a sweep's runs are). Neither must matter: the CLI restores Ctrl+C itself."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("workers", ["1", "2"])
 def test_sigint_leaves_a_usable_run(tmp_path, workers):
@@ -100,9 +107,8 @@ def test_sigint_leaves_a_usable_run(tmp_path, workers):
     run_dir = tmp_path / "run"
     args = [sys.executable, "-m", "her_lab.cli", "train", "FetchReach-v4", "--seed", "4", "--run-dir", str(run_dir),
             "--epochs", "50", "--workers", workers, *SMALL]
-    # SIG_IGN inherited from a backgrounded shell must not matter: the CLI restores Ctrl+C itself
     proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
+                            preexec_fn=_sigint_ignored_and_blocked)
     deadline = time.time() + 120
     while not (run_dir / runs.CHECKPOINT).exists() and time.time() < deadline:
         time.sleep(0.5)

@@ -103,8 +103,9 @@ def check_reachable(address: str, timeout: float = 5.0) -> None:
 NODE_RETRIES = 3
 """How often a run whose Ray worker or node was lost (a crash, a preemption; not an error of the
 run's own) starts again on a cluster, from its last epoch on the driver."""
-CANCEL_GRACE_SECONDS = 15.0
-"""After Ctrl+C, how long the runs get to send their last epoch's files before they are killed."""
+STOP_GRACE_SECONDS = 15.0
+"""After Ctrl+C, how long the runs get to stop and send their last epoch's files before the
+driver leaves (Ray then ends the runs' workers, and a run's training process dies with its worker)."""
 
 
 def run_on_ray(jobs: Sequence[Job], address: str | None = None, cpus_per_run: int = 1,
@@ -166,12 +167,13 @@ def run_on_ray(jobs: Sequence[Job], address: str | None = None, cpus_per_run: in
                     results.append(result)
                     _report(results, len(jobs), bar, progress)
             except KeyboardInterrupt:
-                for ref in pending:  # a KeyboardInterrupt in each run: it sends its last epoch's files
-                    ray.cancel(ref)
+                # The runs are asked through the store (each stops its training at the end of a
+                # cycle and sends its last epoch's files), not with ray.cancel: a cancel racing
+                # with a task's end can abort the driver inside Ray ("Tried to complete task
+                # that was not pending", seen in CI with Ray 2.61).
+                store.stop.remote()
                 if pending:
-                    ray.wait(list(pending), num_returns=len(pending), timeout=CANCEL_GRACE_SECONDS)
-                for ref in pending:
-                    ray.cancel(ref, force=True)
+                    ray.wait(list(pending), num_returns=len(pending), timeout=STOP_GRACE_SECONDS)
                 raise SweepStopped(len(pending)) from None
         return results
     finally:
@@ -186,5 +188,5 @@ class SweepStopped(KeyboardInterrupt):
                          "in --out when the same `her-lab sweep` command runs again")
 
 
-__all__ = ["BACKENDS", "CANCEL_GRACE_SECONDS", "NODE_RETRIES", "SweepStopped", "check_reachable", "connect_ray",
+__all__ = ["BACKENDS", "NODE_RETRIES", "STOP_GRACE_SECONDS", "SweepStopped", "check_reachable", "connect_ray",
            "describe", "run_jobs", "run_on_ray"]

@@ -14,6 +14,7 @@ Every run, on a cluster or not, records the nodes it ran on in OUT/RUN/nodes.jso
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import hashlib
 import json
@@ -23,7 +24,7 @@ import socket
 import tempfile
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -34,6 +35,8 @@ NODES = "nodes.json"
 """OUT/RUN/nodes.json: the Ray nodes a run ran on (a run resumed after a lost node lists two)."""
 SYNC_SECONDS = 2.0
 """How often a run's changed files are sent to the driver."""
+STOP_POLL_SECONDS = 1.0
+"""How often a run asks the driver whether the sweep was stopped (Ctrl+C)."""
 SCRATCH_ENV = "HER_LAB_SCRATCH"
 """Where a node keeps the run directories it works in (default: the system's temp folder)."""
 
@@ -93,6 +96,14 @@ class RunStore:
 
     def __init__(self) -> None:
         self.state: dict[str, dict[str, Any]] = {}
+        self.stopping = False
+
+    def stop(self) -> None:
+        """Ctrl+C on the driver: every run is asked to stop (``stop_requested``), none to start."""
+        self.stopping = True
+
+    def stop_requested(self) -> bool:
+        return self.stopping
 
     def files(self, run_dir: str) -> dict[str, bytes]:
         """What the driver holds of a run (nodes.json apart): what a node starts from."""
@@ -166,22 +177,47 @@ def run_job_on_node(job: Job, store: Any, driver_node: str | None, sync_seconds:
 
     node = ray.get_runtime_context().get_node_id()
     run_dir = str(job.run_dir)
+    if call(store.stop_requested):  # (queued when Ctrl+C came)
+        return {"name": job.name, "ok": False, "error": "stopped before it started", "node_id": node}
     call(store.started, run_dir, node, socket.gethostname())
-    if driver_node is None or node == driver_node:  # (the driver's disk is this node's)
-        result = run_job(job)
-        call(store.ended, run_dir, result["ok"])
-        return {**result, "node_id": node}
-    # one folder per driver-side run directory: two sweeps' runs of the same name keep apart
-    local = scratch_dir(node) / hashlib.sha1(run_dir.encode()).hexdigest()[:12] / job.run_dir.name
-    try:
-        result = _staged(job, store, local, sync_seconds)
-    finally:
-        shutil.rmtree(local.parent, ignore_errors=True)
+    with stop_when_asked(store) as stop:
+        if driver_node is None or node == driver_node:  # (the driver's disk is this node's)
+            result = run_job(job, stop)
+        else:  # one folder per driver-side run directory: two sweeps' runs of the same name keep apart
+            local = scratch_dir(node) / hashlib.sha1(run_dir.encode()).hexdigest()[:12] / job.run_dir.name
+            try:
+                result = _staged(job, store, local, sync_seconds, stop)
+            finally:
+                shutil.rmtree(local.parent, ignore_errors=True)
     call(store.ended, run_dir, result["ok"])
     return {**result, "node_id": node}
 
 
-def _staged(job: Job, store: Any, local: Path, sync_seconds: float) -> dict[str, Any]:
+@contextlib.contextmanager
+def stop_when_asked(store: Any, every: float = STOP_POLL_SECONDS) -> Iterator[threading.Event]:
+    """An Event that is set once the driver asks the runs to stop (``RunStore.stop``), for
+    ``run_job`` to pass on to its training process; the store is asked every ``every`` seconds."""
+    stop, ended = threading.Event(), threading.Event()
+
+    def watch() -> None:
+        while not ended.wait(every):
+            try:
+                if call(store.stop_requested):
+                    stop.set()
+                    return
+            except Exception:  # (the driver briefly unreachable: ask again; gone: Ray ends this worker)
+                continue
+
+    watcher = threading.Thread(target=watch, daemon=True)
+    watcher.start()
+    try:
+        yield stop
+    finally:
+        ended.set()
+        watcher.join()
+
+
+def _staged(job: Job, store: Any, local: Path, sync_seconds: float, stop: threading.Event) -> dict[str, Any]:
     run_dir = str(job.run_dir)
     shutil.rmtree(local, ignore_errors=True)  # (what a killed attempt left here is older than the store's)
     local.mkdir(parents=True)
@@ -205,7 +241,7 @@ def _staged(job: Job, store: Any, local: Path, sync_seconds: float) -> dict[str,
     syncer = threading.Thread(target=keep_syncing, daemon=True)
     syncer.start()
     try:
-        result = run_job(dataclasses.replace(job, run_dir=local))
+        result = run_job(dataclasses.replace(job, run_dir=local), stop)
     finally:
         stop.set()
         syncer.join()
@@ -228,5 +264,5 @@ def progress_line(state: dict[str, dict[str, Any]], results: list[dict[str, Any]
             f"{len(results) - failed} done, {failed} failed")
 
 
-__all__ = ["NODES", "SCRATCH_ENV", "SYNC_SECONDS", "TEXT_WITH_PATHS", "Mirror", "RunStore", "call", "progress_line",
-           "run_job_on_node", "scratch_dir", "with_driver_paths"]
+__all__ = ["NODES", "SCRATCH_ENV", "STOP_POLL_SECONDS", "SYNC_SECONDS", "TEXT_WITH_PATHS", "Mirror", "RunStore", "call", "progress_line",
+           "run_job_on_node", "scratch_dir", "stop_when_asked", "with_driver_paths"]

@@ -10,8 +10,10 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import subprocess
 import sys
+import threading
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -148,10 +150,11 @@ def done_before(job: Job) -> dict[str, Any] | None:
     return {"name": job.name, "ok": True, "final_success": done.get("success_rate"), "skipped": True}
 
 
-def run_job(job: Job) -> dict[str, Any]:
+def run_job(job: Job, stop: threading.Event | None = None) -> dict[str, Any]:
     """Train (or resume) one run with its `her-lab train` command in a child process (its output
     in run_dir/train.log), then score its final agent. Returns {"name", "ok", "final_success" or
-    "error"}; never raises for a failed run: the other runs of a grid go on."""
+    "error"}; never raises for a failed run: the other runs of a grid go on. Once ``stop`` is set
+    the child gets a Ctrl+C: it stops at the end of its cycle, its last epoch checkpointed."""
     done = done_before(job)
     if done is not None:
         return done
@@ -161,12 +164,29 @@ def run_job(job: Job) -> dict[str, Any]:
     with open(job.run_dir / TRAIN_LOG, "a") as log:
         log.write(" ".join(cmd) + "\n")
         log.flush()
-        code = subprocess.run([sys.executable, "-m", "her_lab.cli", *cmd[1:]], stdout=log, stderr=subprocess.STDOUT,
-                              env=env, preexec_fn=_die_with_parent_hook()).returncode
+        with subprocess.Popen([sys.executable, "-m", "her_lab.cli", *cmd[1:]], stdout=log, stderr=subprocess.STDOUT,
+                              env=env, preexec_fn=_die_with_parent_hook()) as child:
+            code = _wait(child, stop)
     if code != 0:
         tail = (job.run_dir / TRAIN_LOG).read_text().strip().splitlines()[-1:]
         return {"name": job.name, "ok": False, "error": f"exit {code}: {' '.join(tail)}"}
     return _scored(job)
+
+
+def _wait(child: subprocess.Popen, stop: threading.Event | None) -> int:
+    """The child's exit code, with SIGINT sent to it once when ``stop`` is set; killed if this
+    process is interrupted while it waits (as ``subprocess.run`` does)."""
+    try:
+        while True:
+            try:
+                return child.wait(timeout=0.5)
+            except subprocess.TimeoutExpired:
+                if stop is not None and stop.is_set() and child.returncode is None:
+                    child.send_signal(signal.SIGINT)
+                    stop = None  # (once: a second Ctrl+C would stop it mid-cycle)
+    except BaseException:
+        child.kill()
+        raise
 
 
 def _die_with_parent_hook() -> Any:
@@ -176,7 +196,6 @@ def _die_with_parent_hook() -> Any:
     if sys.platform != "linux":
         return None
     import ctypes
-    import signal
 
     prctl, kill, parent = ctypes.CDLL(None, use_errno=True).prctl, int(signal.SIGKILL), os.getpid()
 
