@@ -117,8 +117,8 @@ def run_on_ray(jobs: Sequence[Job], address: str | None = None, cpus_per_run: in
     scratch folder of its node and its files reach the run directory on this machine through a
     ``RunStore`` actor here, so the nodes need no shared disk; a run whose worker or node is
     lost starts again from its last epoch here (up to ``NODE_RETRIES`` times). A run that fails
-    for its own reasons fails once. Ctrl+C cancels the runs; each resumes from its last epoch
-    on this machine when the sweep is run again."""
+    for its own reasons fails once. Ctrl+C asks every run to stop at the end of its cycle; each
+    resumes from its last epoch on this machine when the sweep is run again."""
     from tqdm import tqdm
 
     from her_lab.experiment.cluster import RunStore, progress_line, run_job_on_node
