@@ -147,29 +147,32 @@ QUESTIONS: dict[str, Question] = {
         },
     ),
     "targets_every_update": Question(
-        prompt="Prediction. her_lab's PickAndPlace preset moves the target networks after each of the cycle's 40 "
-               "updates, 5 % of the way each time (target_update_every=1, polyak 0.95), where Figure 1.2 moves them "
-               "once per cycle. Everything else is the recipe of the \"cycle-targets\" preset. How many env steps "
-               "until the test success first averages 0.9 over three epochs, against cycle-targets on the same "
-               "seeds?",
+        prompt="Prediction. Figure 1.2 moves the target networks once per cycle, 5 % of the way to the online "
+               "networks (polyak 0.95: 95 % of the old target is kept each cycle). her_lab's PickAndPlace preset "
+               "makes the same move after each of the cycle's 40 updates (target_update_every=1), so only "
+               "0.95^40 = 13 % of the old target is left after a cycle. Everything else is the recipe of the "
+               "\"cycle-targets\" preset. How many env steps until the test success first averages 0.9 over three "
+               "epochs, against cycle-targets on the same seeds?",
         choices={
-            "a": "About as many: the targets only keep the critic stable, and how often they move does not change "
-                 "what the critic can learn from the same data",
-            "b": "Fewer: the targets of each update already hold what the updates before it learned, so a value "
-                 "earned at the goal travels back along the episode in fewer cycles",
-            "c": "It never gets there: targets that follow the critic 40 times as often make it chase its own "
-                 "estimates, and the values diverge",
-            "d": "More: 40 target updates per cycle cost time, so every epoch collects fewer env steps",
+            "a": "About as many: how often the targets move only affects how stable the critic is, and the critic "
+                 "learns from the same data either way",
+            "b": "Fewer: each update's targets already hold much of what the updates before it learned, so a "
+                 "value earned at the goal travels back along the episode in fewer cycles",
+            "c": "More: a target that moves after every update is one the critic keeps chasing, which is why DQN "
+                 "holds its target network fixed for thousands of updates",
+            "d": "Fewer, because the targets then equal the online networks, so the critic's targets carry no "
+                 "stale values at all",
         },
         answer="b",
         prediction=True,
         why={
-            "b": "The critic regresses on r + γ Q'(s', μ'(s')). Moved once per cycle, Q' learns nothing of this "
-                 "cycle's 40 updates until the cycle ends, so a value needs a cycle per step it travels back. "
-                 "Moved after every update, it lags the critic by about 20 updates (1 / (1 - 0.95)) instead of a "
-                 "cycle. The env steps per epoch are fixed (8,000), and the soft updates of the two target "
-                 "networks cost little next to an update's matrix products. On the seeds in benchmarks/RESULTS.md "
-                 "the preset reaches 0.9 in about half the env steps, and none diverged.",
+            "b": "The critic regresses on r + γ Q'(s', μ'(s')), and Q' is an average of the critic's past weights. "
+                 "Moved once per cycle by 5 %, that average reaches about 20 cycles (800 updates) back; moved "
+                 "after every update by 5 %, about 20 updates back: 40 times as fresh, though still an average, "
+                 "not a copy. Values therefore travel back along the episodes in fewer cycles. The env steps per "
+                 "epoch are fixed (8,000), and the extra soft updates cost little next to an update's matrix "
+                 "products. Your table compares a few runs; benchmarks/RESULTS.md reports the same change on six "
+                 "seeds and both recipes side by side in one sweep.",
         },
     ),
 }
