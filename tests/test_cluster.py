@@ -272,14 +272,11 @@ def test_a_sweep_spreads_over_the_nodes_and_a_lost_node_loses_at_most_an_epoch(c
     assert json.loads((killed / "final_eval.json").read_text())["success_rate"] == reference_final["success_rate"]
 
 
-@pytest.mark.slow
-def test_ctrl_c_stops_the_sweep_and_every_run_resumes(tmp_path):
-    """SIGINT to the sweep (a local Ray): exit 130 saying how to go on; the same command then
-    resumes each stopped run from its last epoch."""
+def _ctrl_c_once_a_run_checkpointed(out: Path, *where: str) -> tuple[int, str]:
+    """A sweep of 6 epochs, SIGINT once a run's first checkpoint is in ``out``: its exit code and stderr."""
     import signal
 
-    out = tmp_path / "grid"
-    proc = subprocess.Popen(_sweep(out, 6), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
+    proc = subprocess.Popen(_sweep(out, 6, *where), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
     try:
         assert wait_for(lambda: any(out.glob("*/" + runs.CHECKPOINT)), timeout=300, interval=0.2), "no run checkpointed"
         proc.send_signal(signal.SIGINT)
@@ -287,7 +284,28 @@ def test_ctrl_c_stops_the_sweep_and_every_run_resumes(tmp_path):
     finally:
         if proc.poll() is None:
             proc.kill()
-    assert proc.returncode == 130, err
+    return proc.returncode, err
+
+
+@pytest.mark.slow
+def test_ctrl_c_on_a_cluster_stops_the_staged_runs_and_their_files_reach_the_driver(cluster, tmp_path):
+    """The runs on the worker nodes get the driver's Ctrl+C: each stops at the end of a cycle, and
+    its train.log saying so (sent after the run ended) is on the driver."""
+    c, _ = cluster
+    out = tmp_path / "grid"
+    code, err = _ctrl_c_once_a_run_checkpointed(out, "--address", c.address)
+    assert code == 130, err
+    logs = [(d / "train.log").read_text() for d in out.glob("default-seed*") if (d / runs.CHECKPOINT).exists()]
+    assert logs and all("--resume continues from epoch" in log for log in logs), logs
+
+
+@pytest.mark.slow
+def test_ctrl_c_stops_the_sweep_and_every_run_resumes(tmp_path):
+    """SIGINT to the sweep (a local Ray): exit 130 saying how to go on; the same command then
+    resumes each stopped run from its last epoch."""
+    out = tmp_path / "grid"
+    code, err = _ctrl_c_once_a_run_checkpointed(out)
+    assert code == 130, err
     assert "each continues from its last epoch in --out when the same `her-lab sweep` command runs again" in err
     stopped = [d for d in out.glob("default-seed*") if (d / runs.CHECKPOINT).exists()]
     assert stopped and not (out / "summary.json").exists()

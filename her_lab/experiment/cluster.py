@@ -218,6 +218,8 @@ def stop_when_asked(store: Any, every: float = STOP_POLL_SECONDS) -> Iterator[th
 
 
 def _staged(job: Job, store: Any, local: Path, sync_seconds: float, stop: threading.Event) -> dict[str, Any]:
+    """``run_job`` in ``local``, its files sent to the store every ``sync_seconds`` and once more
+    at the end; ``stop`` (Ctrl+C on the driver) goes on to the run."""
     run_dir = str(job.run_dir)
     shutil.rmtree(local, ignore_errors=True)  # (what a killed attempt left here is older than the store's)
     local.mkdir(parents=True)
@@ -229,10 +231,10 @@ def _staged(job: Job, store: Any, local: Path, sync_seconds: float, stop: thread
 
     mirror = Mirror(local, put, lambda name: call(store.remove, run_dir, name),
                     known={p.name: runs.file_signature(p) for p in local.iterdir()})
-    stop, errors = threading.Event(), []
+    trained, errors = threading.Event(), []
 
     def keep_syncing() -> None:
-        while not stop.wait(sync_seconds):
+        while not trained.wait(sync_seconds):
             try:
                 mirror.sync()
             except Exception as err:  # (the driver busy or briefly unreachable): the next pass tries again
@@ -243,7 +245,7 @@ def _staged(job: Job, store: Any, local: Path, sync_seconds: float, stop: thread
     try:
         result = run_job(dataclasses.replace(job, run_dir=local), stop)
     finally:
-        stop.set()
+        trained.set()
         syncer.join()
         while not mirror.sync():  # the last epoch's files, whatever stopped the run
             pass
@@ -264,5 +266,5 @@ def progress_line(state: dict[str, dict[str, Any]], results: list[dict[str, Any]
             f"{len(results) - failed} done, {failed} failed")
 
 
-__all__ = ["NODES", "SCRATCH_ENV", "STOP_POLL_SECONDS", "SYNC_SECONDS", "TEXT_WITH_PATHS", "Mirror", "RunStore", "call", "progress_line",
-           "run_job_on_node", "scratch_dir", "stop_when_asked", "with_driver_paths"]
+__all__ = ["NODES", "SCRATCH_ENV", "STOP_POLL_SECONDS", "SYNC_SECONDS", "TEXT_WITH_PATHS", "Mirror", "RunStore", "call",
+           "progress_line", "run_job_on_node", "scratch_dir", "stop_when_asked", "with_driver_paths"]
