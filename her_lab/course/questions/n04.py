@@ -94,9 +94,10 @@ QUESTIONS: dict[str, Question] = {
         prediction=True,
         why={
             "b": "A goal where the block already lies is reached at once. Every other goal costs the steps it takes "
-                 "to carry the block there, and a goal in the air costs the grip and the lift as well. The printout "
-                 "gives -13.9 at the desired goal: about 16 steps of -1 at γ = 0.98, and episode 1 first came "
-                 "within 5 cm of it at step 17.",
+                 "to carry the block there, and a goal in the air costs the grip and the lift as well. Read the "
+                 "printout's value at the desired goal as steps of -1 at γ = 0.98 (the exercise above), and "
+                 "compare it with the step at which episode 1 first came within 5 cm of that goal (the "
+                 "recording's printout).",
         },
     ),
     "air_goals_harder": Question(
