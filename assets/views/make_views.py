@@ -8,7 +8,7 @@ WebGL takes a minute or more per picture on a busy machine.
 
 - ``pick_and_place.html`` / ``.png``: the shipped FetchPickAndPlace agent, 3 episodes
   recorded with seed 0, episode 1 with its `future` hindsight goals (k = 4), as notebook 4
-  exports it; the picture shows step 12.
+  exports it; the picture shows step 18, in the middle of the lift.
 - ``hindsight_episode.html`` / ``.png``: 20 uniformly random FetchReach episodes (actions
   from np.random.default_rng(0), reset seeds 100-119), episode 0 with the goals of all four
   strategies (k = 4), as notebook 2 exports it; the picture shows step 30.
@@ -58,7 +58,7 @@ def _export(recording: Recording, name: str, episode: int, hindsight: tuple[str,
 
 
 def pick_and_place() -> None:
-    _export(record_episodes(CHECKPOINT, episodes=3, seed=0), "pick_and_place", 1, ("future",), 12)
+    _export(record_episodes(CHECKPOINT, episodes=3, seed=0), "pick_and_place", 1, ("future",), 18)
 
 
 def hindsight_episode() -> None:
