@@ -220,10 +220,10 @@ def test_final_eval_keeps_the_goal_height_split_and_the_table_shows_it(tmp_path)
     from her_lab.evaluate import evaluate_checkpoint
     from her_lab.experiment import do_nothing, evaluate_final, summarise, table
 
-    jobs = plan("FetchPickAndPlace-v4", ["default"], [1], tmp_path, eval_episodes=4, epochs=70)
+    jobs = plan("FetchPickAndPlace-v4", ["default"], [1], tmp_path, eval_episodes=4, epochs=44)
     jobs[0].run_dir.mkdir()
     shutil.copyfile(ROOT / "assets" / "checkpoints" / "FetchPickAndPlace-v4.pt", jobs[0].run_dir / runs.CHECKPOINT)
-    runs.write_metrics([{"epoch": 70, "env_steps": 560_000, "test_success": 1.0, "wall_time": 60.0}],
+    runs.write_metrics([{"epoch": 44, "env_steps": 352_000, "test_success": 1.0, "wall_time": 60.0}],
                        jobs[0].run_dir / runs.METRICS)
     cached = evaluate_final(jobs[0])
     scored = evaluate_checkpoint(jobs[0].run_dir / runs.CHECKPOINT, 4, seed=0, workers=1)
