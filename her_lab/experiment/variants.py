@@ -121,6 +121,8 @@ VARIANTS: dict[str, Variant] = _rows(
             {"target_update_every": 1, "batch_size": 1024}, CYCLE_TARGETS),
     Variant("targets-every-2-updates-20", "targets-every-2, with 20 updates per cycle for 40",
             {"target_update_every": 2, "n_batches": 20}, CYCLE_TARGETS),
+    # cheaper matmuls for the same recipe: the updates' hidden layers in bfloat16 (her_lab.mixed_precision)
+    Variant("bf16", "the preset, with the updates' hidden-layer matmuls in bfloat16", {"bf16_matmuls": True}),
 )
 
 
