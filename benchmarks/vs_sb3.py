@@ -4,6 +4,7 @@
     python -m benchmarks.vs_sb3 throughput --repeats 3 --cycles 20
     python -m benchmarks.vs_sb3 pendulum --seeds 0 1 2
     python -m benchmarks.vs_sb3 push --impl sb3 --minutes 30
+    python -m benchmarks.vs_sb3 pickandplace --algos tqc ddpg --seeds 0 --minutes 10
 
 ``throughput``: DDPG + HER on FetchPush-v4 with an identical configuration for both
 (her_lab's tuned Push preset: 3x256 networks, batch 512, gamma 0.98, k=4 ``future``,
@@ -20,6 +21,12 @@ noise (sigma 0.1) of SB3's documented DDPG example (its defaults have no noise).
 0.9 or a wall-clock cap: ``--impl her_lab`` is ``her-lab train FetchPush-v4``; ``--impl
 sb3`` is SB3's SAC + HerReplayBuffer with rl-zoo's FetchPush settings (those are TQC's,
 from sb3-contrib; SAC is the nearest algorithm in SB3 itself).
+
+``pickandplace``: FetchPickAndPlace-v4 with rl-zoo's FetchPickAndPlace settings (TQC from
+sb3-contrib; ``--algo ddpg``: SB3's DDPG with the same HerReplayBuffer and settings), until
+her_lab's preset budget of env steps or a wall-clock cap, whichever comes first; then the final
+agent on the 100 test goals every her_lab sweep scores (``her_lab.rollout.evaluation_episodes``,
+eval seed 0). Env steps per second, and so the hours the step budget would take, come with it.
 """
 
 from __future__ import annotations
@@ -304,6 +311,87 @@ def cmd_push(args: argparse.Namespace) -> dict[str, Any]:
     return push_sb3(args.seed, args.minutes, log)
 
 
+# ---------------------------------------------------------------------------- pickandplace
+PNP = "FetchPickAndPlace-v4"
+# rl-baselines3-zoo, hyperparams/tqc.yml, FetchPickAndPlace-v1 (train_freq 1, gradient_steps 1: TQC's defaults)
+RL_ZOO_PNP = {"buffer_size": 1_000_000, "batch_size": 1024, "gamma": 0.95, "learning_rate": 1e-3, "tau": 0.05,
+              "net_arch": [512, 512, 512], "n_critics": 2, "n_sampled_goal": 4, "goal_selection_strategy": "future"}
+
+
+def sb3_goal_policy(model: Any) -> Any:
+    """An SB3 goal-env model as the ``policy(o, g)`` her_lab's test episodes call: on the Fetch
+    tasks with an object, the achieved goal is the object's position, ``o[:, 3:6]``."""
+
+    def policy(o: np.ndarray, g: np.ndarray) -> np.ndarray:
+        obs = {"observation": o, "achieved_goal": o[:, 3:6], "desired_goal": g}
+        return model.predict(obs, deterministic=True)[0]
+
+    return policy
+
+
+def pickandplace_sb3(algo: str, seed: int, max_steps: int, minutes: float) -> dict[str, Any]:
+    """rl-zoo's TQC (or DDPG with its buffer and settings) on PickAndPlace until ``max_steps`` env
+    steps or ``minutes``; the final agent's success on the 100 test goals."""
+    import gymnasium as gym
+    import torch
+    from stable_baselines3 import DDPG, HerReplayBuffer
+    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.noise import NormalActionNoise
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from her_lab.envs import make_vector_env
+    from her_lab.rollout import episode_scores, evaluation_episodes
+
+    torch.set_num_threads(2)
+    z = RL_ZOO_PNP
+    common = {"buffer_size": z["buffer_size"], "batch_size": z["batch_size"], "gamma": z["gamma"],
+              "learning_rate": z["learning_rate"], "tau": z["tau"], "replay_buffer_class": HerReplayBuffer,
+              "replay_buffer_kwargs": {"n_sampled_goal": z["n_sampled_goal"],
+                                       "goal_selection_strategy": z["goal_selection_strategy"]},
+              "seed": seed, "device": "cpu", "verbose": 0}
+    env = DummyVecEnv([partial(_sb3_env, PNP)])
+    if algo == "tqc":
+        from sb3_contrib import TQC
+
+        model = TQC("MultiInputPolicy", env, policy_kwargs={"net_arch": z["net_arch"], "n_critics": z["n_critics"]},
+                    **common)
+    else:  # SB3's documented DDPG example adds Gaussian noise of 0.1; its defaults have none
+        model = DDPG("MultiInputPolicy", env, policy_kwargs={"net_arch": z["net_arch"]},
+                     action_noise=NormalActionNoise(np.zeros(4), 0.1 * np.ones(4)), **common)
+    clock: dict[str, float] = {"start": time.perf_counter()}
+
+    class StopAtTheCap(BaseCallback):
+        def _on_step(self) -> bool:
+            if self.num_timesteps == model.learning_starts:
+                clock["learning_from"] = time.perf_counter()
+            return time.perf_counter() - clock["start"] < minutes * 60
+
+    model.learn(total_timesteps=max_steps, callback=StopAtTheCap())
+    wall = time.perf_counter() - clock["start"]
+    steps = int(model.num_timesteps)
+    learning_steps = steps - model.learning_starts
+    per_s = learning_steps / (time.perf_counter() - clock.get("learning_from", clock["start"]))
+    envs = make_vector_env(PNP, 1, 0)
+    try:
+        eps = evaluation_episodes(envs, sb3_goal_policy(model), gym.spec(PNP).max_episode_steps, 100, 0)
+    finally:
+        envs.close()
+    return {"algo": algo, "seed": seed, "settings": z, "env_steps": steps, "wall_seconds": round(wall, 1),
+            "env_steps_per_s_learning": round(per_s, 2),
+            "hours_for_budget": round((max_steps - steps) / per_s / 3600 + wall / 3600, 1),
+            "final_success": episode_scores(eps)["success_rate"]}
+
+
+def cmd_pickandplace(args: argparse.Namespace) -> dict[str, Any]:
+    rows = []
+    for seed in args.seeds:
+        for algo in args.algos:
+            rows.append(_child("_pickandplace_one", "--algo", algo, "--seed", str(seed), "--max-steps",
+                               str(args.max_steps), "--minutes", str(args.minutes)))
+            print(json.dumps(rows[-1]), flush=True)
+    return {"env_id": PNP, "max_steps": args.max_steps, "cap_minutes": args.minutes, "runs": rows}
+
+
 # ---------------------------------------------------------------------------- command line
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -321,7 +409,12 @@ def main(argv: list[str] | None = None) -> int:
     pu.add_argument("--impl", choices=("her_lab", "sb3"), default="sb3")
     pu.add_argument("--seed", type=int, default=0)
     pu.add_argument("--minutes", type=float, default=30.0)
-    for p in (tp, pe, pu):
+    pp = sub.add_parser("pickandplace")
+    pp.add_argument("--algos", nargs="+", choices=("tqc", "ddpg"), default=["tqc", "ddpg"])
+    pp.add_argument("--seeds", nargs="+", type=int, default=[0])
+    pp.add_argument("--max-steps", type=int, default=352_000, help="env-step budget (her_lab's preset: 44 epochs)")
+    pp.add_argument("--minutes", type=float, default=10.0, help="wall-clock cap of each run")
+    for p in (tp, pe, pu, pp):
         p.add_argument("--out", type=Path, default=None, help="JSON result (default benchmarks/results/sb3_CMD.json)")
     one = sub.add_parser("_throughput_one")
     one.add_argument("--impl", choices=tuple(THROUGHPUT_IMPLS))
@@ -332,10 +425,18 @@ def main(argv: list[str] | None = None) -> int:
     pone.add_argument("--impl", choices=("her_lab", "sb3"))
     pone.add_argument("--seed", type=int)
     pone.add_argument("--max-steps", type=int)
+    ppone = sub.add_parser("_pickandplace_one")
+    ppone.add_argument("--algo", choices=("tqc", "ddpg"))
+    ppone.add_argument("--seed", type=int)
+    ppone.add_argument("--max-steps", type=int)
+    ppone.add_argument("--minutes", type=float)
     args = parser.parse_args(argv)
 
     if args.command == "_throughput_one":
         print(json.dumps(THROUGHPUT_IMPLS[args.impl](args.cycles, args.warmup, args.seed)))
+        return 0
+    if args.command == "_pickandplace_one":
+        print(json.dumps(pickandplace_sb3(args.algo, args.seed, args.max_steps, args.minutes)))
         return 0
     if args.command == "_pendulum_one":
         fn = pendulum_her_lab if args.impl == "her_lab" else pendulum_sb3
@@ -347,7 +448,8 @@ def main(argv: list[str] | None = None) -> int:
         print("stable-baselines3 is missing: pip install -e '.[bench]'", file=sys.stderr)
         return 2
     args.out = args.out or HERE / "results" / f"sb3_{args.command}.json"
-    result = {"throughput": cmd_throughput, "pendulum": cmd_pendulum, "push": cmd_push}[args.command](args)
+    result = {"throughput": cmd_throughput, "pendulum": cmd_pendulum, "push": cmd_push,
+              "pickandplace": cmd_pickandplace}[args.command](args)
     write_result(result, args.out)
     return 0
 

@@ -153,6 +153,42 @@ def test_sb3_comparison_smoke(tmp_path):
     assert {r["impl"] for r in json.loads(out.read_text())["runs"]} == {"her_lab", "sb3"}
 
 
+def test_sb3_goal_policy_sees_the_achieved_goal_the_env_gives():
+    """The SB3 peer's test episodes rebuild the achieved goal from the observation: it must be
+    the object's position the env itself reports, or TQC would be tested on other inputs."""
+    from benchmarks.vs_sb3 import PNP, sb3_goal_policy
+    from her_lab.envs import make_env
+
+    env = make_env(PNP)
+    seen = []
+
+    class Recorder:
+        def predict(self, obs, deterministic):
+            seen.append(obs)
+            return np.zeros((len(obs["observation"]), 4), np.float32), None
+
+    policy = sb3_goal_policy(Recorder())
+    obs, _ = env.reset(seed=3)
+    for _ in range(5):
+        action = policy(obs["observation"][None], obs["desired_goal"][None])[0]
+        np.testing.assert_array_equal(seen[-1]["achieved_goal"][0], obs["achieved_goal"])
+        np.testing.assert_array_equal(seen[-1]["desired_goal"][0], obs["desired_goal"])
+        obs, *_ = env.step(action + env.action_space.sample())
+    env.close()
+
+
+@pytest.mark.slow
+def test_sb3_pickandplace_smoke(tmp_path):
+    pytest.importorskip("sb3_contrib")
+    out = tmp_path / "pnp.json"
+    proc = run("benchmarks.vs_sb3", "pickandplace", "--seeds", "0", "--max-steps", "150", "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    runs = json.loads(out.read_text())["runs"]
+    assert [r["algo"] for r in runs] == ["tqc", "ddpg"]
+    for r in runs:
+        assert r["env_steps"] == 150 and r["env_steps_per_s_learning"] > 0 and 0 <= r["final_success"] <= 1
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("module", ["env_pool", "envs"])
 def test_env_pool_ab_smoke(tmp_path, module):
