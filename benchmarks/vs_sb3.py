@@ -23,7 +23,7 @@ sb3`` is SB3's SAC + HerReplayBuffer with rl-zoo's FetchPush settings (those are
 from sb3-contrib; SAC is the nearest algorithm in SB3 itself).
 
 ``pickandplace``: FetchPickAndPlace-v4 with rl-zoo's FetchPickAndPlace settings (TQC from
-sb3-contrib; ``--algo ddpg``: SB3's DDPG with the same HerReplayBuffer and settings), until
+sb3-contrib; ``--algos ddpg``: SB3's DDPG, one critic, with the same HerReplayBuffer and settings), until
 her_lab's preset budget of env steps or a wall-clock cap, whichever comes first; then the final
 agent on the 100 test goals every her_lab sweep scores (``her_lab.rollout.evaluation_episodes``,
 eval seed 0). Env steps per second, and so the hours the step budget would take, come with it.
@@ -32,6 +32,8 @@ eval seed 0). Env steps per second, and so the hours the step budget would take,
 from __future__ import annotations
 
 import argparse
+import importlib.metadata
+import importlib.util
 import json
 import os
 import subprocess
@@ -313,9 +315,10 @@ def cmd_push(args: argparse.Namespace) -> dict[str, Any]:
 
 # ---------------------------------------------------------------------------- pickandplace
 PNP = "FetchPickAndPlace-v4"
-# rl-baselines3-zoo, hyperparams/tqc.yml, FetchPickAndPlace-v1 (train_freq 1, gradient_steps 1: TQC's defaults)
-RL_ZOO_PNP = {"buffer_size": 1_000_000, "batch_size": 1024, "gamma": 0.95, "learning_rate": 1e-3, "tau": 0.05,
+RL_ZOO_PNP = {"buffer_size": 1_000_000, "batch_size": 2048, "gamma": 0.95, "learning_rate": 1e-3, "tau": 0.05,
               "net_arch": [512, 512, 512], "n_critics": 2, "n_sampled_goal": 4, "goal_selection_strategy": "future"}
+"""rl-baselines3-zoo's hyperparams/tqc.yml, FetchPickAndPlace-v1 (= its her-defaults, commit 22e3ff2); the
+rest are TQC's defaults: learning_starts 100, one gradient step per env step."""
 
 
 def sb3_goal_policy(model: Any) -> Any:
@@ -329,57 +332,67 @@ def sb3_goal_policy(model: Any) -> Any:
     return policy
 
 
+def sb3_settings(model: Any) -> dict[str, Any]:
+    """What the SB3 model was built with, read back from the model itself."""
+    return {"algo": type(model).__name__, "batch_size": model.batch_size, "buffer_size": model.buffer_size,
+            "gamma": model.gamma, "learning_rate": model.learning_rate, "tau": model.tau,
+            "learning_starts": model.learning_starts,
+            "train_freq": [model.train_freq.frequency, model.train_freq.unit.value],
+            "gradient_steps": model.gradient_steps,
+            "net_arch": model.policy_kwargs.get("net_arch"), "n_critics": model.policy_kwargs.get("n_critics"),
+            **{k: model.replay_buffer_kwargs[k] for k in ("n_sampled_goal", "goal_selection_strategy")}}
+
+
 def pickandplace_sb3(algo: str, seed: int, max_steps: int, minutes: float) -> dict[str, Any]:
-    """rl-zoo's TQC (or DDPG with its buffer and settings) on PickAndPlace until ``max_steps`` env
-    steps or ``minutes``; the final agent's success on the 100 test goals."""
-    import gymnasium as gym
+    """rl-zoo's TQC (or DDPG with its buffer and settings, one critic) on PickAndPlace until
+    ``max_steps`` env steps or ``minutes``; the final agent scored on the 100 test goals."""
     import torch
     from stable_baselines3 import DDPG, HerReplayBuffer
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.noise import NormalActionNoise
     from stable_baselines3.common.vec_env import DummyVecEnv
 
-    from her_lab.envs import make_vector_env
-    from her_lab.rollout import episode_scores, evaluation_episodes
+    from her_lab.evaluate import goal_scores, policy_test_episodes
 
     torch.set_num_threads(2)
-    z = RL_ZOO_PNP
-    common = {"buffer_size": z["buffer_size"], "batch_size": z["batch_size"], "gamma": z["gamma"],
-              "learning_rate": z["learning_rate"], "tau": z["tau"], "replay_buffer_class": HerReplayBuffer,
-              "replay_buffer_kwargs": {"n_sampled_goal": z["n_sampled_goal"],
-                                       "goal_selection_strategy": z["goal_selection_strategy"]},
+    zoo = RL_ZOO_PNP
+    common = {"buffer_size": zoo["buffer_size"], "batch_size": zoo["batch_size"], "gamma": zoo["gamma"],
+              "learning_rate": zoo["learning_rate"], "tau": zoo["tau"], "replay_buffer_class": HerReplayBuffer,
+              "replay_buffer_kwargs": {"n_sampled_goal": zoo["n_sampled_goal"],
+                                       "goal_selection_strategy": zoo["goal_selection_strategy"]},
               "seed": seed, "device": "cpu", "verbose": 0}
-    env = DummyVecEnv([partial(_sb3_env, PNP)])
+    env = DummyVecEnv([partial(_sb3_env, PNP)])  # her_lab's env, fetch_lookups on (the same physics, faster)
     if algo == "tqc":
         from sb3_contrib import TQC
 
-        model = TQC("MultiInputPolicy", env, policy_kwargs={"net_arch": z["net_arch"], "n_critics": z["n_critics"]},
+        model = TQC("MultiInputPolicy", env, policy_kwargs={"net_arch": zoo["net_arch"], "n_critics": zoo["n_critics"]},
                     **common)
-    else:  # SB3's documented DDPG example adds Gaussian noise of 0.1; its defaults have none
-        model = DDPG("MultiInputPolicy", env, policy_kwargs={"net_arch": z["net_arch"]},
+    else:  # DDPG has one critic; SB3's documented DDPG example adds Gaussian noise of 0.1 (its defaults have none)
+        model = DDPG("MultiInputPolicy", env, policy_kwargs={"net_arch": zoo["net_arch"]},
                      action_noise=NormalActionNoise(np.zeros(4), 0.1 * np.ones(4)), **common)
     clock: dict[str, float] = {"start": time.perf_counter()}
 
-    class StopAtTheCap(BaseCallback):
+    class LearningClockAndCap(BaseCallback):
+        """Notes when the updates start (after ``learning_starts`` random steps); stops at the cap."""
+
         def _on_step(self) -> bool:
             if self.num_timesteps == model.learning_starts:
                 clock["learning_from"] = time.perf_counter()
             return time.perf_counter() - clock["start"] < minutes * 60
 
-    model.learn(total_timesteps=max_steps, callback=StopAtTheCap())
+    model.learn(total_timesteps=max_steps, callback=LearningClockAndCap())
     wall = time.perf_counter() - clock["start"]
     steps = int(model.num_timesteps)
-    learning_steps = steps - model.learning_starts
-    per_s = learning_steps / (time.perf_counter() - clock.get("learning_from", clock["start"]))
-    envs = make_vector_env(PNP, 1, 0)
-    try:
-        eps = evaluation_episodes(envs, sb3_goal_policy(model), gym.spec(PNP).max_episode_steps, 100, 0)
-    finally:
-        envs.close()
-    return {"algo": algo, "seed": seed, "settings": z, "env_steps": steps, "wall_seconds": round(wall, 1),
-            "env_steps_per_s_learning": round(per_s, 2),
-            "hours_for_budget": round((max_steps - steps) / per_s / 3600 + wall / 3600, 1),
-            "final_success": episode_scores(eps)["success_rate"]}
+    per_s = hours = None
+    if "learning_from" in clock and steps > model.learning_starts:
+        per_s = (steps - model.learning_starts) / (time.perf_counter() - clock["learning_from"])
+        hours = round((wall + (max_steps - steps) / per_s) / 3600, 1)
+        per_s = round(per_s, 2)
+    scores = goal_scores(PNP, policy_test_episodes(PNP, sb3_goal_policy(model), episodes=100, seed=0, n_envs=1))
+    return {"algo": algo, "seed": seed, "settings": sb3_settings(model), "env_steps": steps,
+            "wall_seconds": round(wall, 1), "env_steps_per_s_learning": per_s, "hours_for_budget": hours,
+            "final_success": scores["success_rate"], "test_episodes": scores["episodes"],
+            "final_scores": scores}
 
 
 def cmd_pickandplace(args: argparse.Namespace) -> dict[str, Any]:
@@ -389,7 +402,9 @@ def cmd_pickandplace(args: argparse.Namespace) -> dict[str, Any]:
             rows.append(_child("_pickandplace_one", "--algo", algo, "--seed", str(seed), "--max-steps",
                                str(args.max_steps), "--minutes", str(args.minutes)))
             print(json.dumps(rows[-1]), flush=True)
-    return {"env_id": PNP, "max_steps": args.max_steps, "cap_minutes": args.minutes, "runs": rows}
+    versions = {name: importlib.metadata.version(name) for name in ("stable-baselines3", "sb3-contrib")}
+    return {"env_id": PNP, "max_steps": args.max_steps, "cap_minutes": args.minutes, "versions": versions,
+            "runs": rows}
 
 
 # ---------------------------------------------------------------------------- command line
@@ -442,10 +457,10 @@ def main(argv: list[str] | None = None) -> int:
         fn = pendulum_her_lab if args.impl == "her_lab" else pendulum_sb3
         print(json.dumps(fn(args.seed, args.max_steps)))
         return 0
-    try:
-        import stable_baselines3  # noqa: F401
-    except ImportError:
-        print("stable-baselines3 is missing: pip install -e '.[bench]'", file=sys.stderr)
+    needed = ["stable_baselines3", *(["sb3_contrib"] if args.command == "pickandplace" else [])]
+    missing = [name for name in needed if importlib.util.find_spec(name) is None]
+    if missing:
+        print(f"{' and '.join(missing)} missing: pip install -e '.[bench]'", file=sys.stderr)
         return 2
     args.out = args.out or HERE / "results" / f"sb3_{args.command}.json"
     result = {"throughput": cmd_throughput, "pendulum": cmd_pendulum, "push": cmd_push,

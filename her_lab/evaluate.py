@@ -58,7 +58,7 @@ def goal_test_episodes(checkpoint: Path | dict[str, Any], episodes: int, seed: i
     ckpt = checkpoint if isinstance(checkpoint, dict) else runs.load_checkpoint(checkpoint)
     agent = load_goal_agent(ckpt)
     with one_torch_thread():
-        return _test_episodes(ckpt["env_id"], lambda o, g: agent.act(o, g), episodes, seed, min(workers, episodes))
+        return policy_test_episodes(ckpt["env_id"], lambda o, g: agent.act(o, g), episodes, seed, min(workers, episodes))
 
 
 def zero_action_test_episodes(env_id: str, episodes: int, seed: int = 0) -> dict[str, np.ndarray]:
@@ -70,11 +70,13 @@ def zero_action_test_episodes(env_id: str, episodes: int, seed: int = 0) -> dict
     probe = make_env(env_id)
     act_dim = probe.action_space.shape[0]
     probe.close()
-    return _test_episodes(env_id, zero_policy(act_dim), episodes, seed, 1)
+    return policy_test_episodes(env_id, zero_policy(act_dim), episodes, seed, 1)
 
 
-def _test_episodes(env_id: str, policy: Any, episodes: int, seed: int, n_envs: int) -> dict[str, np.ndarray]:
-    """``rollout.evaluation_episodes`` of ``policy`` in ``n_envs`` envs of ``env_id``."""
+def policy_test_episodes(env_id: str, policy: Any, episodes: int, seed: int = 0, n_envs: int = 1) -> dict[str, np.ndarray]:
+    """``rollout.evaluation_episodes`` of ``policy(o, g)`` in ``n_envs`` envs of ``env_id``: with
+    seed 0, one env and 100 episodes, the test goals a sweep scores every run on (any policy:
+    another library's agent is scored on the same goals)."""
     from her_lab.rollout import evaluation_episodes
 
     envs = make_vector_env(env_id, n_envs, seed)

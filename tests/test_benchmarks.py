@@ -154,27 +154,30 @@ def test_sb3_comparison_smoke(tmp_path):
 
 
 def test_sb3_goal_policy_sees_the_achieved_goal_the_env_gives():
-    """The SB3 peer's test episodes rebuild the achieved goal from the observation: it must be
-    the object's position the env itself reports, or TQC would be tested on other inputs."""
+    """The SB3 peer's test episodes rebuild the achieved goal from the observation: on the test
+    episodes themselves it must be the object position the env reports, and the observation and
+    goal must pass unchanged, or the peer would be scored on other inputs than it trained on."""
     from benchmarks.vs_sb3 import PNP, sb3_goal_policy
-    from her_lab.envs import make_env
+    from her_lab.evaluate import policy_test_episodes
 
-    env = make_env(PNP)
     seen = []
+    moves = np.random.default_rng(0).uniform(-1, 1, (200, 4)).astype(np.float32)
 
-    class Recorder:
+    class Recorder:  # an SB3 model's predict, moving the arm at random
         def predict(self, obs, deterministic):
-            seen.append(obs)
-            return np.zeros((len(obs["observation"]), 4), np.float32), None
+            seen.append({k: v.copy() for k, v in obs.items()})
+            return moves[len(seen) - 1][None].repeat(len(obs["observation"]), 0), None
 
-    policy = sb3_goal_policy(Recorder())
-    obs, _ = env.reset(seed=3)
-    for _ in range(5):
-        action = policy(obs["observation"][None], obs["desired_goal"][None])[0]
-        np.testing.assert_array_equal(seen[-1]["achieved_goal"][0], obs["achieved_goal"])
-        np.testing.assert_array_equal(seen[-1]["desired_goal"][0], obs["desired_goal"])
-        obs, *_ = env.step(action + env.action_space.sample())
-    env.close()
+    eps = policy_test_episodes(PNP, sb3_goal_policy(Recorder()), episodes=2, seed=0, n_envs=1)
+    T = eps["g"].shape[1]
+    assert len(seen) == 2 * T
+    for i in range(2):
+        for t in range(T):
+            step = seen[i * T + t]
+            np.testing.assert_array_equal(step["observation"][0], eps["obs"][i, t])
+            np.testing.assert_array_equal(step["achieved_goal"][0], eps["ag"][i, t])
+            np.testing.assert_array_equal(step["desired_goal"][0], eps["g"][i, t])
+    assert np.abs(eps["ag"][0, 0] - eps["ag"][1, 0]).max() > 0.01  # two block positions, not one, were checked
 
 
 @pytest.mark.slow
@@ -183,10 +186,25 @@ def test_sb3_pickandplace_smoke(tmp_path):
     out = tmp_path / "pnp.json"
     proc = run("benchmarks.vs_sb3", "pickandplace", "--seeds", "0", "--max-steps", "150", "--out", str(out))
     assert proc.returncode == 0, proc.stderr
-    runs = json.loads(out.read_text())["runs"]
+    result = json.loads(out.read_text())
+    runs = result["runs"]
     assert [r["algo"] for r in runs] == ["tqc", "ddpg"]
-    for r in runs:
-        assert r["env_steps"] == 150 and r["env_steps_per_s_learning"] > 0 and 0 <= r["final_success"] <= 1
+    assert set(result["versions"]) == {"stable-baselines3", "sb3-contrib"}
+    tqc, ddpg = (r["settings"] for r in runs)
+    assert (tqc["algo"], tqc["n_critics"], ddpg["algo"], ddpg["n_critics"]) == ("TQC", 2, "DDPG", 1)
+    for settings in (tqc, ddpg):  # rl-zoo's FetchPickAndPlace settings, read back from the models
+        assert (settings["batch_size"], settings["net_arch"], settings["gamma"], settings["tau"]) == \
+            (2048, [512, 512, 512], 0.95, 0.05)
+        assert (settings["learning_starts"], settings["gradient_steps"], settings["n_sampled_goal"]) == (100, 1, 4)
+    for r in runs:  # 50 updates after 100 random steps; the final agents on the sweep's 100 test goals
+        assert r["env_steps"] == 150 and r["env_steps_per_s_learning"] > 0 and r["test_episodes"] == 100
+        assert {"air_goals", "success_air", "success_table"} <= set(r["final_scores"])  # goal_scores' split
+    # the cap: a run of 100k steps stopped after about a second, far short of its budget
+    proc = run("benchmarks.vs_sb3", "pickandplace", "--algos", "ddpg", "--max-steps", "100000", "--minutes", "0.02",
+               "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    (capped,) = json.loads(out.read_text())["runs"]
+    assert capped["env_steps"] < 100_000 and capped["wall_seconds"] >= 1.2
 
 
 @pytest.mark.slow
