@@ -179,8 +179,9 @@ class HERConfig:
     bf16_matmuls: bool = False
     """Mixed precision for the updates (``mixed_precision.BF16MatmulDDPG``): the hidden layers'
     matmuls in bfloat16; first and last layers, weights, losses and Adam in float32. Off by
-    default: its rounding changes the results, and CPUs without AVX512-BF16 or AMX run it
-    slower than float32 (benchmarks/RESULTS.md, Performance)."""
+    default: its rounding changes what is learned (on the PickAndPlace preset, cheaper epochs
+    but more env steps to 0.9), and CPUs without AVX512-BF16 or AMX run it slower than
+    float32 (benchmarks/RESULTS.md, Performance)."""
     fetch_lookups: bool = False
     """Fetch envs whose gymnasium-robotics helpers look each name up once
     (``her_lab.fetch_lookups``): bit-identical episodes, more env steps/s
