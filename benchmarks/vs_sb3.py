@@ -25,13 +25,14 @@ from sb3-contrib; SAC is the nearest algorithm in SB3 itself).
 ``pickandplace``: FetchPickAndPlace-v4 with rl-zoo's FetchPickAndPlace settings (TQC from
 sb3-contrib; ``--algos ddpg``: SB3's DDPG, one critic, with the same HerReplayBuffer and settings), until
 her_lab's preset budget of env steps or a wall-clock cap, whichever comes first; then the final
-agent on the 100 test goals every her_lab sweep scores (``her_lab.rollout.evaluation_episodes``,
-eval seed 0). Env steps per second, and so the hours the step budget would take, come with it.
+agent on the 100 test goals every her_lab sweep scores (``her_lab.evaluate.policy_test_episodes``,
+eval seed 0, one env). Env steps per second, and so the hours the step budget would take, come with it.
 """
 
 from __future__ import annotations
 
 import argparse
+import copy
 import importlib.metadata
 import importlib.util
 import json
@@ -316,9 +317,10 @@ def cmd_push(args: argparse.Namespace) -> dict[str, Any]:
 # ---------------------------------------------------------------------------- pickandplace
 PNP = "FetchPickAndPlace-v4"
 RL_ZOO_PNP = {"buffer_size": 1_000_000, "batch_size": 2048, "gamma": 0.95, "learning_rate": 1e-3, "tau": 0.05,
-              "net_arch": [512, 512, 512], "n_critics": 2, "n_sampled_goal": 4, "goal_selection_strategy": "future"}
-"""rl-baselines3-zoo's hyperparams/tqc.yml, FetchPickAndPlace-v1 (= its her-defaults, commit 22e3ff2); the
-rest are TQC's defaults: learning_starts 100, one gradient step per env step."""
+              "replay_buffer_kwargs": {"n_sampled_goal": 4, "goal_selection_strategy": "future"},
+              "policy_kwargs": {"net_arch": [512, 512, 512], "n_critics": 2}}
+"""rl-baselines3-zoo's hyperparams/tqc.yml, FetchPickAndPlace-v1 (= its her-defaults, commit 22e3ff2), as
+TQC's keyword arguments; the rest are TQC's defaults: learning_starts 100, one gradient step per env step."""
 
 
 def sb3_goal_policy(model: Any) -> Any:
@@ -355,21 +357,17 @@ def pickandplace_sb3(algo: str, seed: int, max_steps: int, minutes: float) -> di
     from her_lab.evaluate import goal_scores, policy_test_episodes
 
     torch.set_num_threads(2)
-    zoo = RL_ZOO_PNP
-    common = {"buffer_size": zoo["buffer_size"], "batch_size": zoo["batch_size"], "gamma": zoo["gamma"],
-              "learning_rate": zoo["learning_rate"], "tau": zoo["tau"], "replay_buffer_class": HerReplayBuffer,
-              "replay_buffer_kwargs": {"n_sampled_goal": zoo["n_sampled_goal"],
-                                       "goal_selection_strategy": zoo["goal_selection_strategy"]},
-              "seed": seed, "device": "cpu", "verbose": 0}
     env = DummyVecEnv([partial(_sb3_env, PNP)])  # her_lab's env, fetch_lookups on (the same physics, faster)
+    settings = {**copy.deepcopy(RL_ZOO_PNP), "replay_buffer_class": HerReplayBuffer, "seed": seed, "device": "cpu",
+                "verbose": 0}  # a copy: SB3 keeps (and may add to) the dicts it is given
     if algo == "tqc":
         from sb3_contrib import TQC
 
-        model = TQC("MultiInputPolicy", env, policy_kwargs={"net_arch": zoo["net_arch"], "n_critics": zoo["n_critics"]},
-                    **common)
+        model = TQC("MultiInputPolicy", env, **settings)
     else:  # DDPG has one critic; SB3's documented DDPG example adds Gaussian noise of 0.1 (its defaults have none)
-        model = DDPG("MultiInputPolicy", env, policy_kwargs={"net_arch": zoo["net_arch"]},
-                     action_noise=NormalActionNoise(np.zeros(4), 0.1 * np.ones(4)), **common)
+        del settings["policy_kwargs"]["n_critics"]
+        model = DDPG("MultiInputPolicy", env, action_noise=NormalActionNoise(np.zeros(4), 0.1 * np.ones(4)),
+                     **settings)
     clock: dict[str, float] = {"start": time.perf_counter()}
 
     class LearningClockAndCap(BaseCallback):
@@ -381,11 +379,12 @@ def pickandplace_sb3(algo: str, seed: int, max_steps: int, minutes: float) -> di
             return time.perf_counter() - clock["start"] < minutes * 60
 
     model.learn(total_timesteps=max_steps, callback=LearningClockAndCap())
-    wall = time.perf_counter() - clock["start"]
+    end = time.perf_counter()
+    wall = end - clock["start"]
     steps = int(model.num_timesteps)
     per_s = hours = None
     if "learning_from" in clock and steps > model.learning_starts:
-        per_s = (steps - model.learning_starts) / (time.perf_counter() - clock["learning_from"])
+        per_s = (steps - model.learning_starts) / (end - clock["learning_from"])
         hours = round((wall + (max_steps - steps) / per_s) / 3600, 1)
         per_s = round(per_s, 2)
     scores = goal_scores(PNP, policy_test_episodes(PNP, sb3_goal_policy(model), episodes=100, seed=0, n_envs=1))
